@@ -1,0 +1,1 @@
+"""correspond backends: see egomine.backends.base for the interface."""

@@ -1,0 +1,1 @@
+"""depth backends: see egomine.backends.base for the interface."""

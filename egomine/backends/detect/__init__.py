@@ -1,0 +1,1 @@
+"""detect backends: see egomine.backends.base for the interface."""

@@ -1,0 +1,1 @@
+"""segment backends: see egomine.backends.base for the interface."""

@@ -1,0 +1,1 @@
+"""text backends: see egomine.backends.base for the interface."""
