@@ -1,0 +1,52 @@
+"""What a stage's ``run`` returns, and the exception shared code raises to skip an item."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+def jsonable(value: Any) -> Any:
+    """numpy scalars/arrays and tuples to plain JSON values (stage data and numbers)."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating | float):
+        v = float(value)
+        return round(v, 6) if np.isfinite(v) else None
+    return value
+
+
+@dataclass
+class Outcome:
+    status: str  # ok | skipped
+    data: dict[str, Any] = field(default_factory=dict)
+    blobs: dict[str, bytes] = field(default_factory=dict)
+    reason: str | None = None
+    numbers: dict[str, Any] = field(default_factory=dict)
+
+
+def ok(data: dict[str, Any] | None = None, blobs: dict[str, bytes] | None = None, **numbers: Any) -> Outcome:
+    return Outcome("ok", jsonable(data or {}), dict(blobs or {}), None, jsonable(numbers))
+
+
+def skip(reason: str, **numbers: Any) -> Outcome:
+    return Outcome("skipped", reason=reason, numbers=jsonable(numbers))
+
+
+class StageSkip(Exception):
+    """Raised from shared code when an item cannot be mined; becomes a ``skipped`` record."""
+
+    def __init__(self, reason: str, **numbers: Any):
+        super().__init__(reason)
+        self.reason = reason
+        self.numbers = jsonable(numbers)

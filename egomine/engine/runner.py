@@ -1,0 +1,259 @@
+"""Runs a requested stage, plus whatever upstream results are missing or stale, for every item.
+
+Per item, stages run in DAG order; each result is looked up by its key first, so finished work
+is never redone and a change to one stage's parameters recomputes exactly that stage and what
+lies downstream. Items are independent, which is what the executors parallelise.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import logging
+import time
+import traceback
+from collections import Counter, defaultdict
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from egomine.engine.context import DATASET_ITEM, Item, RunContext, StageContext, StageResult, check_item_id
+from egomine.engine.keys import canonical_json, sha256_hex, stage_key
+from egomine.engine.outcome import Outcome, StageSkip, jsonable
+from egomine.engine.stage import StageSpec, discover, topological_order
+from egomine.engine.store import ResultRecord
+from egomine.manifest import Manifest
+
+log = logging.getLogger(__name__)
+
+
+class RunAborted(RuntimeError):
+    """--fail-fast stopped the run at a failed item."""
+
+
+@dataclass
+class StageTally:
+    ok: int = 0
+    skipped: int = 0
+    failed: int = 0
+    cached: int = 0
+    reasons: Counter = field(default_factory=Counter)
+
+    def add(self, status: str, reason: str | None, cached: bool) -> None:
+        setattr(self, status, getattr(self, status) + 1)
+        if cached:
+            self.cached += 1
+        if reason:
+            self.reasons[reason] += 1
+
+
+@dataclass
+class RunSummary:
+    stages: dict[str, StageTally] = field(default_factory=lambda: defaultdict(StageTally))
+    items: int = 0
+    seconds: float = 0.0
+
+    # (stage, item) -> result key of this run, for the stages' finalize hooks.
+    keys: dict[tuple[str, str], str] = field(default_factory=dict)
+
+    def merge(self, item_id: str, events: Iterable[tuple[str, str, str | None, bool, str]]) -> None:
+        for stage, status, reason, cached, key in events:
+            self.stages[stage].add(status, reason, cached)
+            self.keys[(stage, item_id)] = key
+
+    @property
+    def executed(self) -> int:
+        return sum(t.ok + t.skipped + t.failed - t.cached for t in self.stages.values())
+
+
+# -- keys ------------------------------------------------------------------------------------
+def _file_fingerprint(path: Path) -> str:
+    return sha256_hex(path.read_bytes()) if path.is_file() else "missing"
+
+
+def dataset_fingerprint(run: RunContext) -> dict[str, str]:
+    """Content hashes of the annotation files the dataset stage reads."""
+    cfg = run.manifest.dataset
+    root = run.manifest.dataset_root
+    files = list(cfg.narrations) + [f for f in (cfg.verb_classes, cfg.noun_classes, cfg.video_info, cfg.fho) if f]
+    return {f: _file_fingerprint(root / f) for f in files}
+
+
+def key_material(run: RunContext, spec: StageSpec, item_id: str, upstream: dict[str, str]) -> dict[str, Any]:
+    return {
+        "stage": spec.name,
+        "version": spec.version,
+        "params": dict(run.params(spec.name)),
+        "backends": run.backend_identities(spec.name),
+        "item": item_id,
+        "upstream": upstream,
+    }
+
+
+def _key(m: dict[str, Any]) -> str:
+    return stage_key(m["stage"], m["version"], m["params"], m["backends"], m["item"], m["upstream"])
+
+
+def item_upstream(run: RunContext, spec: StageSpec, item: Item, keys: dict[str, str]) -> dict[str, str]:
+    up = {"item": item.hash}
+    video = item.data.get("video_id")
+    if video:
+        # The video's data and how the dataset reads it (thresholds, sources), not where it lies.
+        cfg = run.manifest.dataset.model_dump(exclude={"root"})
+        up["data"] = sha256_hex(canonical_json({"files": run.dataset.fingerprint(video), "config": cfg}))
+    for name in spec.inputs:
+        up[name] = keys[name]
+    return up
+
+
+# -- executing one stage -----------------------------------------------------------------------
+def _execute(run: RunContext, ctx: StageContext) -> tuple[Outcome | None, str | None]:
+    """(outcome, None) on success or skip; (None, message) when the stage raised."""
+    try:
+        out = ctx.spec.run(ctx)
+        if not isinstance(out, Outcome):
+            raise TypeError(f"stage {ctx.spec.name} returned {type(out).__name__}, not an Outcome")
+        return out, None
+    except StageSkip as s:
+        return Outcome("skipped", reason=s.reason, numbers=s.numbers), None
+    except Exception as e:  # a failed item is data: the run goes on
+        tb = traceback.extract_tb(e.__traceback__)[-1]
+        return None, f"{type(e).__name__}: {e} (at {Path(tb.filename).name}:{tb.lineno})"
+
+
+def _commit(run: RunContext, spec: StageSpec, item_id: str, key: str, material: dict, out: Outcome | None,
+            message: str | None, seconds: float) -> ResultRecord:
+    outputs: dict[str, str] = {}
+    if out is not None and out.status == "ok":
+        # Objects first, record last: a crash in between leaves nothing that reads as done.
+        outputs["data"] = run.store.put_json(out.data)
+        for name, blob in sorted(out.blobs.items()):
+            outputs[name] = run.store.put_bytes(blob)
+    rec = ResultRecord(
+        key=key, stage=spec.name, item=item_id,
+        status="failed" if out is None else out.status,
+        reason="exception" if out is None else out.reason,
+        numbers={} if out is None else jsonable(out.numbers),
+        outputs=outputs, message=message, seconds=round(seconds, 4), material=material,
+    )
+    run.store.write_record(rec)
+    return rec
+
+
+def run_dataset_stage(run: RunContext, spec: StageSpec, force: bool = False) -> tuple[ResultRecord, bool]:
+    params = run.params(spec.name)
+    material = key_material(run, spec, DATASET_ITEM, {"files": sha256_hex(repr(sorted(
+        dataset_fingerprint(run).items())).encode())})
+    key = _key(material)
+    rec = None if force else run.store.read_record(spec.name, key)
+    if rec is not None:
+        return rec, True
+    ctx = StageContext(run, spec, None, key, params)
+    t0 = time.perf_counter()
+    out, message = _execute(run, ctx)
+    return _commit(run, spec, DATASET_ITEM, key, material, out, message, time.perf_counter() - t0), False
+
+
+def items_from(run: RunContext, rec: ResultRecord) -> list[Item]:
+    if rec.status != "ok":
+        return []
+    data = StageResult(run.store, rec).data
+    return [Item(check_item_id(d["id"]), d) for d in data.get("items", [])]
+
+
+def process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
+                 fail_fast: bool = False) -> list[tuple[str, str, str | None, bool, str]]:
+    """Run the item-scope stages of ``plan`` for one item; returns (stage, status, reason, cached, key)."""
+    keys: dict[str, str] = {}
+    results: dict[str, StageResult] = {}
+    events = []
+    for name in plan:
+        spec = run.specs[name]
+        material = key_material(run, spec, item.id, item_upstream(run, spec, item, keys))
+        key = keys[name] = _key(material)
+        rec = None if name in force else run.store.read_record(name, key)
+        cached = rec is not None
+        if rec is None:
+            bad = [i for i in spec.inputs if i not in spec.optional and not results[i].ok]
+            t0 = time.perf_counter()
+            if bad:
+                up = results[bad[0]].record
+                out, message = Outcome("skipped", reason="upstream_not_ok", numbers={
+                    "stage": up.stage, "status": up.status, "reason": up.reason}), None
+            else:
+                ctx = StageContext(run, spec, item, key, run.params(name), {i: results[i] for i in spec.inputs})
+                out, message = _execute(run, ctx)
+            rec = _commit(run, spec, item.id, key, material, out, message, time.perf_counter() - t0)
+            if rec.status == "skipped" and rec.reason != "upstream_not_ok":
+                log.info("%s %s skipped: %s %s", name, item.id, rec.reason, rec.numbers)
+            elif rec.status == "failed":
+                log.warning("%s %s failed: %s", name, item.id, rec.message)
+                if fail_fast:
+                    raise RunAborted(f"{name} failed on {item.id}: {rec.message}")
+        results[name] = StageResult(run.store, rec)
+        events.append((name, rec.status, rec.reason, cached, key))
+    return events
+
+
+def select_items(items: list[Item], patterns: list[str] | None) -> list[Item]:
+    if not patterns:
+        return items
+    return [it for it in items if any(fnmatch.fnmatchcase(it.id, p) for p in patterns)]
+
+
+def plan_for(specs: dict[str, StageSpec], target: str | list[str]) -> tuple[list[str], list[str]]:
+    """(dataset stages, item stages) needed for the targets. Item stages implicitly need the one
+    dataset stage, which yields the items."""
+    targets = [target] if isinstance(target, str) else list(target)
+    order = topological_order(specs, targets)
+    sources = [s for s in sorted(specs) if specs[s].scope == "dataset"]
+    if len(sources) != 1:
+        raise ValueError(f"a pipeline needs exactly one dataset-scope stage, found {sources}")
+    return sources, [s for s in order if specs[s].scope == "item"]
+
+
+def run_pipeline(
+    manifest: Manifest,
+    target: str | list[str],
+    *,
+    items: list[str] | None = None,
+    force: bool = False,
+    fail_fast: bool = False,
+    workers: int | None = None,
+    executor: str | None = None,
+    progress: bool = True,
+    specs: dict[str, StageSpec] | None = None,
+) -> RunSummary:
+    """Bring ``target`` (and everything it needs) up to date for the manifest's items."""
+    t0 = time.perf_counter()
+    specs = specs or discover()
+    run = RunContext(manifest, specs)
+    dataset_stages, item_stages = plan_for(specs, target)
+    targets = {target} if isinstance(target, str) else set(target)
+    forced = targets if force else set()
+    summary = RunSummary()
+    item_list: list[Item] = []
+    for name in dataset_stages:
+        rec, cached = run_dataset_stage(run, specs[name], force=name in forced)
+        summary.stages[name].add(rec.status, rec.reason, cached)
+        if rec.status == "failed":
+            log.error("%s failed: %s", name, rec.message)
+            if fail_fast:
+                raise RunAborted(f"{name} failed: {rec.message}")
+        item_list = items_from(run, rec)
+    chosen = select_items(item_list, items)
+    summary.items = len(chosen)
+    if item_stages and chosen:
+        from egomine.engine.executors import make_executor
+
+        ex = make_executor(executor or manifest.executor.kind, workers or manifest.executor.workers,
+                           manifest.executor.address)
+        for item_id, events in ex.map_items(run, chosen, item_stages, forced, fail_fast, progress):
+            summary.merge(item_id, events)
+    for name in item_stages:
+        if specs[name].finalize is not None:
+            records = [(it, run.store.read_record(name, summary.keys[(name, it.id)])) for it in chosen
+                       if (name, it.id) in summary.keys]
+            specs[name].finalize(run, records)
+    summary.seconds = time.perf_counter() - t0
+    return summary

@@ -1,0 +1,105 @@
+"""Point sampling on point sets and masks (contact points, functional-point fallbacks, negatives).
+
+Everything is deterministic: ties go to the lowest index (or the first pixel in raster order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from egomine.geometry.masks import as_mask, erode_or_keep
+from egomine.types import Point
+
+
+def _points(points: np.ndarray, name: str = "points") -> np.ndarray:
+    p = np.asarray(points, np.float64)
+    if p.size == 0:
+        return p.reshape(0, 2)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (N, 2), got {p.shape}")
+    return p
+
+
+def farthest_point_sampling(points: np.ndarray, k: int, start: int = 0) -> np.ndarray:
+    """Indices of ``min(k, N)`` distinct points, greedily farthest from those already chosen.
+
+    The first index is ``start`` (default 0: callers that want a centre-first rule pass
+    ``nearest_to(points, points.mean(0), 1)[0]``); each next one maximises the distance to the
+    chosen set, ties to the lowest index.
+    """
+    p = _points(points)
+    n = len(p)
+    if k <= 0 or n == 0:
+        return np.zeros(0, np.int64)
+    if not 0 <= start < n:
+        raise ValueError(f"start index {start} out of range for {n} points")
+    chosen = [start]
+    d = np.linalg.norm(p - p[start], axis=1)
+    d[start] = -1.0  # never pick a chosen index again, even among duplicate points
+    for _ in range(min(k, n) - 1):
+        i = int(np.argmax(d))
+        chosen.append(i)
+        d = np.minimum(d, np.linalg.norm(p - p[i], axis=1))
+        d[chosen] = -1.0
+    return np.array(chosen, np.int64)
+
+
+def nearest_to(points: np.ndarray, centre: Point | np.ndarray, k: int) -> np.ndarray:
+    """Indices of the ``k`` points nearest to ``centre``, nearest first (stable for ties)."""
+    p = _points(points)
+    d = np.linalg.norm(p - np.asarray(centre, np.float64).reshape(1, 2), axis=1)
+    return np.argsort(d, kind="stable")[: max(k, 0)].astype(np.int64)
+
+
+def _mask_pixels(mask: np.ndarray) -> np.ndarray:
+    ys, xs = np.nonzero(mask)
+    return np.stack([xs, ys], 1).astype(np.float64)
+
+
+def snap_into_mask(points: np.ndarray, mask: np.ndarray, erode_px: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Move points outside the eroded mask to its nearest pixel; returns the points and which moved.
+
+    A point counts as inside when the pixel it rounds to is in the eroded mask (the mask itself if
+    erosion empties it). Raises ``ValueError`` for an empty mask: there is nothing to snap to.
+    """
+    p = _points(points)
+    m = as_mask(mask)
+    if not m.any():
+        raise ValueError("snap_into_mask: the mask is empty")
+    target = erode_or_keep(m, erode_px)
+    h, w = target.shape
+    r = np.rint(p).astype(np.int64)
+    inb = (r[:, 0] >= 0) & (r[:, 0] < w) & (r[:, 1] >= 0) & (r[:, 1] < h)
+    inside = np.zeros(len(p), bool)
+    inside[inb] = target[r[inb, 1], r[inb, 0]]
+    out = p.copy()
+    if (~inside).any():
+        pix = _mask_pixels(target)
+        for i in np.flatnonzero(~inside):
+            out[i] = pix[int(np.argmin(np.sum((pix - p[i]) ** 2, axis=1)))]
+    return out, ~inside
+
+
+def farthest_mask_point(mask: np.ndarray, from_points: np.ndarray) -> Point:
+    """The mask pixel farthest from the mean of ``from_points`` (the seed's functional-point fallback)."""
+    m = as_mask(mask)
+    p = _points(from_points, "from_points")
+    if not m.any():
+        raise ValueError("farthest_mask_point: the mask is empty")
+    if len(p) == 0:
+        raise ValueError("farthest_mask_point: no from_points given")
+    pix = _mask_pixels(m)
+    i = int(np.argmax(np.sum((pix - p.mean(axis=0)) ** 2, axis=1)))
+    return (float(pix[i, 0]), float(pix[i, 1]))
+
+
+def negative_points_rule(mask: np.ndarray, positives: np.ndarray, offset_frac: float = 0.15) -> np.ndarray:
+    """Two negative prompts ``(2, 2)``: the pixel of the (slightly eroded) mask farthest from the mean
+    positive, and one ``offset_frac`` of the way back from it toward that mean, snapped into the mask."""
+    m = as_mask(mask)
+    p = _points(positives, "positives")
+    inner = erode_or_keep(m, 2) if m.any() else m
+    far = np.array(farthest_mask_point(inner, p))
+    back = far + offset_frac * (p.mean(axis=0) - far)
+    back, _ = snap_into_mask(back[None], m, erode_px=2)
+    return np.stack([far, back[0]]).astype(np.float64)

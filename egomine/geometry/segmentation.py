@@ -1,0 +1,244 @@
+"""Classical prompted segmentation: GrabCut in a box with point seeds, part splitting, hands.
+
+Images are uint8 BGR ``HxWx3``; points ``(N, 2)`` pixels; returned masks are bool ``HxW`` of the frame.
+Work is done on a crop around the box, downscaled to at most ``_MAX_SIDE`` pixels, for speed.
+
+The score of a mask is ``sqrt(edge * separation)`` in [0, 1]: ``edge`` is the mean, over the mask's
+boundary pixels, of the image gradient normalised by the crop's 90th-percentile gradient (capped at
+1): does the boundary sit on image edges; ``separation`` is one minus the Bhattacharyya coefficient
+between the colour histograms of the mask and of a ring just outside it: does the mask differ from
+its surroundings. It is a heuristic for ranking and QA, not a calibrated IoU.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from egomine.geometry.masks import box_mask, dilate, erode, largest_component
+from egomine.geometry.sampling import snap_into_mask
+from egomine.types import Box
+
+_MAX_SIDE = 320
+_SPLIT_MAX_PIXELS = 40_000
+
+
+def _check_image(image: np.ndarray) -> np.ndarray:
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError("image must be a uint8 BGR array of shape HxWx3")
+    return image
+
+
+def _pts(points: np.ndarray | None) -> np.ndarray:
+    if points is None:
+        return np.zeros((0, 2))
+    p = np.asarray(points, np.float64)
+    return p.reshape(0, 2) if p.size == 0 else p.reshape(-1, 2)
+
+
+def _crop_window(shape: tuple[int, ...], box: Box, pad: float) -> tuple[int, int, int, int] | None:
+    h, w = shape[:2]
+    x1, y1 = max(0, int(np.floor(box[0] - pad))), max(0, int(np.floor(box[1] - pad)))
+    x2, y2 = min(w, int(np.ceil(box[2] + pad)) + 1), min(h, int(np.ceil(box[3] + pad)) + 1)
+    return (x1, y1, x2, y2) if x2 - x1 >= 4 and y2 - y1 >= 4 else None
+
+
+def mask_score(image: np.ndarray, mask: np.ndarray) -> float:
+    """The heuristic quality score of the module docstring, on a crop around the mask."""
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return 0.0
+    pad = 8
+    y1, y2 = max(0, ys.min() - pad), min(mask.shape[0], ys.max() + pad + 1)
+    x1, x2 = max(0, xs.min() - pad), min(mask.shape[1], xs.max() + pad + 1)
+    img, m = image[y1:y2, x1:x2], mask[y1:y2, x1:x2]
+    gray = cv2.GaussianBlur(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), (3, 3), 0).astype(np.float32)
+    g = cv2.magnitude(cv2.Sobel(gray, cv2.CV_32F, 1, 0), cv2.Sobel(gray, cv2.CV_32F, 0, 1))
+    boundary = m & ~erode(m, 1)
+    g_ref = max(float(np.percentile(g, 90)), 1e-6)
+    edge = float(np.mean(np.minimum(g[boundary] / g_ref, 1.0))) if boundary.any() else 0.0
+    ring = dilate(m, 5) & ~m
+    if not ring.any():
+        return 0.0
+    q = (img // 32).astype(np.int32)
+    code = q[..., 0] * 64 + q[..., 1] * 8 + q[..., 2]
+    hf = np.bincount(code[m], minlength=512) / m.sum()
+    hb = np.bincount(code[ring], minlength=512) / ring.sum()
+    sep = 1.0 - float(np.sum(np.sqrt(hf * hb)))
+    return float(np.sqrt(max(edge, 0.0) * max(sep, 0.0)))
+
+
+def _stamp(gc: np.ndarray, pts: np.ndarray, value: int, radius: int) -> None:
+    for x, y in np.rint(pts).astype(int):
+        cv2.circle(gc, (int(x), int(y)), radius, int(value), -1)
+
+
+def _grabcut(
+    image: np.ndarray,
+    box: Box,
+    positives: np.ndarray,
+    negatives: np.ndarray,
+    iters: int,
+    margin_px: int,
+    prior: np.ndarray | None = None,
+) -> np.ndarray:
+    """GrabCut on a crop: outside the grown box sure background, inside probable foreground (or, with a
+    bool ``prior`` of the frame, probable fg/bg by the prior), seeds as sure fg/bg discs."""
+    h, w = image.shape[:2]
+    out = np.zeros((h, w), bool)
+    grown = (box[0] - margin_px, box[1] - margin_px, box[2] + margin_px, box[3] + margin_px)
+    win = _crop_window(image.shape, grown, pad=max(16.0, 0.3 * max(box[2] - box[0], box[3] - box[1])))
+    if win is None or box[2] <= box[0] or box[3] <= box[1]:
+        return out
+    cx1, cy1, cx2, cy2 = win
+    s = min(1.0, _MAX_SIDE / max(cx2 - cx1, cy2 - cy1))
+    crop = image[cy1:cy2, cx1:cx2]
+    cw, ch = max(4, round((cx2 - cx1) * s)), max(4, round((cy2 - cy1) * s))
+    small = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA) if s < 1 else crop.copy()
+
+    def to_small(p: np.ndarray) -> np.ndarray:
+        return (p - [cx1, cy1]) * s
+
+    gc = np.full((ch, cw), cv2.GC_BGD, np.uint8)
+    (bx1, by1), (bx2, by2) = np.rint(to_small(np.array([grown[:2], grown[2:]]))).astype(int)
+    bx1, by1, bx2, by2 = max(bx1, 0), max(by1, 0), min(bx2, cw - 1), min(by2, ch - 1)
+    if bx2 <= bx1 or by2 <= by1:
+        return out
+    gc[by1 : by2 + 1, bx1 : bx2 + 1] = cv2.GC_PR_FGD
+    if prior is not None:
+        p_small = cv2.resize(prior[cy1:cy2, cx1:cx2].astype(np.uint8), (cw, ch), interpolation=cv2.INTER_NEAREST)
+        inside = gc == cv2.GC_PR_FGD
+        gc[inside & (p_small == 0)] = cv2.GC_PR_BGD
+    if not np.isin(gc, (cv2.GC_BGD, cv2.GC_PR_BGD)).any():
+        # The box fills the crop (it touches the frame on all sides): GrabCut needs background samples.
+        gc[[0, -1], :] = cv2.GC_PR_BGD
+        gc[:, [0, -1]] = cv2.GC_PR_BGD
+    r = max(2, round(0.015 * np.hypot(cw, ch)))
+    _stamp(gc, to_small(negatives), cv2.GC_BGD, r)
+    _stamp(gc, to_small(positives), cv2.GC_FGD, r)
+    if not np.isin(gc, (cv2.GC_FGD, cv2.GC_PR_FGD)).any():
+        return out
+    cv2.setRNGSeed(0)  # GrabCut's GMM initialisation draws from OpenCV's RNG
+    bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+    try:
+        cv2.grabCut(small, gc, None, bgd, fgd, max(1, iters), cv2.GC_INIT_WITH_MASK)
+    except cv2.error:
+        return out  # too few samples for a colour model: no segmentation
+    fg = np.isin(gc, (cv2.GC_FGD, cv2.GC_PR_FGD)).astype(np.uint8)
+    if s < 1:
+        fg = cv2.resize(fg, (cx2 - cx1, cy2 - cy1), interpolation=cv2.INTER_NEAREST)
+    out[cy1:cy2, cx1:cx2] = fg.astype(bool)
+    return largest_component(out)
+
+
+def segment_in_box(
+    image: np.ndarray,
+    box: Box,
+    positives: np.ndarray | None = None,
+    negatives: np.ndarray | None = None,
+    iters: int = 4,
+    margin_px: int = 4,
+) -> tuple[np.ndarray, float]:
+    """The object in ``box`` (grown by ``margin_px``): GrabCut with positives as sure foreground and
+    negatives as sure background discs; returns its largest component and the heuristic score."""
+    image = _check_image(image)
+    mask = _grabcut(image, box, _pts(positives), _pts(negatives), iters, margin_px)
+    return mask, mask_score(image, mask)
+
+
+def _skin_prior(image: np.ndarray) -> np.ndarray:
+    # A broad YCrCb skin range (Chai & Ngan); only a prior: GrabCut may overrule it.
+    ycc = cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb)
+    cr, cb = ycc[..., 1], ycc[..., 2]
+    return (cr >= 133) & (cr <= 178) & (cb >= 77) & (cb <= 130)
+
+
+def segment_hand(image: np.ndarray, box: Box) -> tuple[np.ndarray, float]:
+    """The hand inside its box: GrabCut in the box with a skin-colour prior where skin is plausible
+    (at least 15% of the box), plain GrabCut in the box otherwise (gloves, odd light)."""
+    image = _check_image(image)
+    skin = _skin_prior(image)
+    inside = box_mask(image.shape, box)
+    use_prior = inside.any() and skin[inside].mean() >= 0.15
+    mask = _grabcut(image, box, _pts(None), _pts(None), 4, 0, prior=skin if use_prior else None)
+    return mask, mask_score(image, mask)
+
+
+def _sweep(D: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Exact left-to-right propagation along rows: D[x] = min_k D[k] + sum of step costs k..x."""
+    S = np.cumsum(c, axis=1)
+    return S + np.minimum.accumulate(D - S, axis=1)
+
+
+def _geodesic(seed: np.ndarray, ch: np.ndarray, cv: np.ndarray, max_rounds: int = 50) -> np.ndarray:
+    """4-connected geodesic distance from ``seed`` pixels; ``ch[:, j]`` is the cost of the step between
+    columns j-1 and j (``ch[:, 0]`` = 0), ``cv`` likewise for rows. Alternating exact row and column
+    sweeps converge in as many rounds as a shortest path has turns."""
+
+    def both_ways(D: np.ndarray, c: np.ndarray) -> np.ndarray:
+        D = _sweep(D, c)
+        cr = np.concatenate([np.zeros_like(c[:, :1]), c[:, :0:-1]], axis=1)
+        return _sweep(D[:, ::-1], cr)[:, ::-1]
+
+    D = np.where(seed, 0.0, np.inf)
+    for _ in range(max_rounds):
+        prev = D
+        D = both_ways(D, ch)
+        D = both_ways(D.T, cv.T).T
+        if np.array_equal(D, prev):
+            break
+    return D
+
+
+def split_parts(
+    image: np.ndarray, object_mask: np.ndarray, positives: np.ndarray, negatives: np.ndarray, beta: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Split ``object_mask`` into the part holding the positive seeds and the part holding the negative.
+
+    Each mask pixel goes to the seed set with the smaller colour-weighted geodesic distance inside
+    the mask (step cost 1 + ``beta`` x Lab colour difference), so the cut follows colour edges between
+    parts. The two parts are disjoint and cover the mask.
+    """
+    image = _check_image(image)
+    mask = np.asarray(object_mask, bool)
+    if mask.shape != image.shape[:2]:
+        raise ValueError(f"object_mask shape {mask.shape} does not match image {image.shape[:2]}")
+    pos, neg = _pts(positives), _pts(negatives)
+    empty = np.zeros_like(mask)
+    if not mask.any() or len(neg) == 0:
+        return mask.copy(), empty
+    if len(pos) == 0:
+        return empty, mask.copy()
+    ys, xs = np.nonzero(mask)
+    y1, y2, x1, x2 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
+    s = min(1.0, float(np.sqrt(_SPLIT_MAX_PIXELS / ((y2 - y1) * (x2 - x1)))))
+    size = (max(1, round((x2 - x1) * s)), max(1, round((y2 - y1) * s)))
+    crop = image[y1:y2, x1:x2]
+    m = mask[y1:y2, x1:x2].astype(np.uint8)
+    if s < 1:
+        crop = cv2.resize(crop, size, interpolation=cv2.INTER_AREA)
+        m = cv2.resize(m, size, interpolation=cv2.INTER_NEAREST)
+    m = m.astype(bool)
+    if not m.any():
+        m = np.ones_like(m)
+    lab = cv2.cvtColor(cv2.GaussianBlur(crop, (3, 3), 0), cv2.COLOR_BGR2Lab).astype(np.float64)
+    block = 1e6  # a finite "wall" outside the mask keeps the cumulative sums free of inf - inf
+    ch = np.zeros(m.shape)
+    cv = np.zeros(m.shape)
+    ch[:, 1:] = 1 + beta * np.linalg.norm(lab[:, 1:] - lab[:, :-1], axis=2) + block * ~(m[:, 1:] & m[:, :-1])
+    cv[1:, :] = 1 + beta * np.linalg.norm(lab[1:] - lab[:-1], axis=2) + block * ~(m[1:] & m[:-1])
+
+    def seeds(p: np.ndarray) -> np.ndarray:
+        q, _ = snap_into_mask((p - [x1, y1]) * s, m, erode_px=1)
+        out = np.zeros_like(m)
+        out[q[:, 1].astype(int), q[:, 0].astype(int)] = True
+        return out
+
+    d_pos, d_neg = _geodesic(seeds(pos), ch, cv), _geodesic(seeds(neg), ch, cv)
+    part = d_pos <= d_neg
+    if s < 1:
+        part = cv2.resize(part.astype(np.uint8), (x2 - x1, y2 - y1), interpolation=cv2.INTER_NEAREST) > 0
+    pos_mask = empty.copy()
+    pos_mask[y1:y2, x1:x2] = part
+    pos_mask &= mask
+    return pos_mask, mask & ~pos_mask

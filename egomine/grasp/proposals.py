@@ -1,0 +1,446 @@
+"""Antipodal parallel-jaw grasp proposals restricted to an affordance region of a depth image.
+
+All geometry is in the camera frame (OpenCV: x right, y down, z forward, metres); pixel (u, v)
+has its centre at integer coordinates. A single view sees one side of a tool, so the object is
+completed as a 2.5D solid: everything behind the visible surface, inside the object mask and
+above the support plane (fitted to the non-object pixels) is occupied, and the mask's outline is
+extruded down to the plane as side walls. Grasp frame: x = closing axis (contact 0 to contact 1),
+z = approach direction (palm towards object), y = z x x; ``position`` is the contacts' midpoint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import cv2
+import numpy as np
+
+Mode = Literal["task", "handover", "baseline"]
+_PART_OF_MODE = {"task": "graspable", "handover": "functional", "baseline": "object"}
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics in pixels of the depth image, and its size."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+
+    def __post_init__(self) -> None:
+        if self.fx <= 0 or self.fy <= 0 or self.width <= 0 or self.height <= 0:
+            raise ValueError(f"Intrinsics need positive focal lengths and size, got {self}")
+
+
+@dataclass(frozen=True)
+class Gripper:
+    """Parallel-jaw gripper as boxes (Robotiq 2F-85 defaults, metres)."""
+
+    max_opening_m: float = 0.085
+    finger_depth_m: float = 0.04
+    finger_width_m: float = 0.02
+    finger_thickness_m: float = 0.01
+    palm_thickness_m: float = 0.02
+    # How far the fingertips reach past the contacts along the approach.
+    tip_margin_m: float = 0.005
+    # Extra opening on each side while approaching.
+    open_margin_m: float = 0.01
+
+
+@dataclass
+class Grasp:
+    """One grasp in the camera frame; ``part`` names the region its contacts were sampled in."""
+
+    position: np.ndarray  # (3,)
+    rotation: np.ndarray  # (3, 3), columns: closing axis, y, approach
+    width: float
+    score: float
+    contacts: np.ndarray  # (2, 3)
+    part: str
+    scores: dict[str, float] = field(default_factory=dict)
+
+
+def _check_image(name: str, a: np.ndarray, K: Intrinsics) -> None:
+    if a.shape[:2] != (K.height, K.width):
+        raise ValueError(f"{name} has shape {a.shape[:2]}, intrinsics say {(K.height, K.width)}")
+
+
+def _backproject_px(
+    depth: np.ndarray, K: Intrinsics, mask: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Points (N, 3) and their pixels (N, 2) as (u, v), for finite positive depths inside mask."""
+    _check_image("depth", depth, K)
+    valid = np.isfinite(depth) & (depth > 0)
+    if mask is not None:
+        _check_image("mask", mask, K)
+        valid &= mask.astype(bool)
+    v, u = np.nonzero(valid)
+    z = depth[v, u].astype(np.float64)
+    pts = np.stack([(u - K.cx) * z / K.fx, (v - K.cy) * z / K.fy, z], axis=1)
+    return pts, np.stack([u, v], axis=1)
+
+
+def backproject(depth: np.ndarray, K: Intrinsics, mask: np.ndarray | None = None) -> np.ndarray:
+    """Camera-frame points (N, 3) of the valid depth pixels (inside ``mask`` when given), row-major."""
+    return _backproject_px(depth, K, mask)[0]
+
+
+def _knn_grid(points: np.ndarray, k: int, chunk: int = 4096) -> np.ndarray:
+    """Approximate k nearest neighbours (N, k) via a uniform grid; -1 where fewer were found.
+
+    Cells are sized so that the 27-cell neighbourhood of a surface holds a few times k points;
+    scipy is not a dependency, and this stays linear in N.
+    """
+    n = len(points)
+    rng = np.random.default_rng(0)
+    sub = points[rng.choice(n, size=min(n, 256), replace=False)]
+    d2 = ((sub[:, None, :] - points[None, :, :]) ** 2).sum(-1)
+    d2[d2 <= 1e-18] = np.inf
+    spacing = float(np.sqrt(np.median(d2.min(axis=1)))) if n > 1 else 1.0
+    h = max(spacing * np.sqrt(k / 3.0) * 1.2, 1e-6)
+    keys = np.floor((points - points.min(0)) / h).astype(np.int64) + 1
+    dims = keys.max(0) + 2
+    codes = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    order = np.argsort(codes, kind="stable")
+    uniq, start, counts = np.unique(codes[order], return_index=True, return_counts=True)
+    m = int(min(counts.max(), 4 * k))
+    members = np.full((len(uniq), m), -1, dtype=np.int64)
+    cell_of = np.repeat(np.arange(len(uniq)), counts)
+    rank = np.arange(n) - start[cell_of]
+    keep = rank < m
+    members[cell_of[keep], rank[keep]] = order[keep]
+    offs = np.array(
+        [(a * dims[1] + b) * dims[2] + c for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)]
+    )
+    out = np.full((n, k), -1, dtype=np.int64)
+    for s in range(0, n, chunk):
+        nb = codes[s : s + chunk, None] + offs[None, :]
+        pos = np.clip(np.searchsorted(uniq, nb), 0, len(uniq) - 1)
+        cand = np.where((uniq[pos] == nb)[..., None], members[pos], -1).reshape(len(nb), -1)
+        d = ((points[cand] - points[s : s + chunk, None, :]) ** 2).sum(-1)
+        d[cand < 0] = np.inf
+        kk = min(k, d.shape[1])
+        idx = np.argpartition(d, kk - 1, axis=1)[:, :kk]
+        sel = np.take_along_axis(cand, idx, 1)
+        sel[np.isinf(np.take_along_axis(d, idx, 1))] = -1
+        out[s : s + chunk, :kk] = sel
+    return out
+
+
+def estimate_normals(points: np.ndarray, k: int = 16) -> np.ndarray:
+    """Unit normals (N, 3) by PCA over each point's k nearest neighbours; zeros where under 3 neighbours.
+
+    The sign is arbitrary: callers orient normals (``propose_grasps`` points them out of the object).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise ValueError(f"points must be (N, 3), got {points.shape}")
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    nb = _knn_grid(points, k)
+    valid = nb >= 0
+    nbp = points[np.where(valid, nb, 0)]
+    w = valid[..., None].astype(np.float64)
+    cnt = w.sum(1)
+    mean = (nbp * w).sum(1) / np.maximum(cnt, 1)
+    c = (nbp - mean[:, None]) * w
+    cov = np.einsum("nki,nkj->nij", c, c)
+    _, vecs = np.linalg.eigh(cov)
+    normals = vecs[:, :, 0]
+    normals[cnt[:, 0] < 3] = 0.0
+    return normals
+
+
+def _fit_plane(
+    pts: np.ndarray, rng: np.random.Generator, tol: float = 0.003, iters: int = 100
+) -> np.ndarray | None:
+    """RANSAC plane (a, b, c, d) with unit normal facing the camera (origin), or None."""
+    if len(pts) < 50:
+        return None
+    best, best_n = None, 0
+    for _ in range(iters):
+        p = pts[rng.choice(len(pts), 3, replace=False)]
+        nrm = np.cross(p[1] - p[0], p[2] - p[0])
+        ln = np.linalg.norm(nrm)
+        if ln < 1e-12:
+            continue
+        nrm /= ln
+        inl = np.abs((pts - p[0]) @ nrm) < tol
+        if inl.sum() > best_n:
+            best, best_n = inl, int(inl.sum())
+    if best is None or best_n < 0.3 * len(pts):
+        return None
+    q = pts[best]
+    centre = q.mean(0)
+    nrm = np.linalg.svd(q - centre, full_matrices=False)[2][-1]
+    if nrm @ centre > 0:  # face the camera
+        nrm = -nrm
+    return np.append(nrm, -nrm @ centre)
+
+
+def _voxel_keep(pts: np.ndarray, voxel: float) -> np.ndarray:
+    """Indices of one point per voxel (the first in input order): deterministic downsampling."""
+    keys = np.floor(pts / voxel).astype(np.int64)
+    _, idx = np.unique(keys, axis=0, return_index=True)
+    return np.sort(idx)
+
+
+class _Scene:
+    """The 2.5D occupancy model of one object in one depth image."""
+
+    def __init__(self, depth: np.ndarray, K: Intrinsics, obj: np.ndarray, plane: np.ndarray | None):
+        self.depth, self.K, self.obj, self.plane = depth, K, obj, plane
+
+    def height(self, q: np.ndarray) -> np.ndarray:
+        return q @ self.plane[:3] + self.plane[3] if self.plane is not None else np.full(len(q), np.inf)
+
+    def inside(self, q: np.ndarray, tol: float = 0.001) -> np.ndarray:
+        """True where q (..., 3) lies behind the object's visible surface, in its mask, above the plane."""
+        shape = q.shape[:-1]
+        q = q.reshape(-1, 3)
+        K = self.K
+        z = np.maximum(q[:, 2], 1e-9)
+        u = np.rint(q[:, 0] * K.fx / z + K.cx).astype(np.int64)
+        v = np.rint(q[:, 1] * K.fy / z + K.cy).astype(np.int64)
+        ok = (q[:, 2] > 0) & (u >= 0) & (u < K.width) & (v >= 0) & (v < K.height)
+        res = np.zeros(len(q), dtype=bool)
+        uo, vo = u[ok], v[ok]
+        res[ok] = self.obj[vo, uo] & (q[ok, 2] >= self.depth[vo, uo] - tol) & (self.height(q[ok]) > tol)
+        return res.reshape(shape)
+
+
+def _walls(pts: np.ndarray, plane: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points extruded from ``pts`` down to the plane every ``step``; returns points and source index."""
+    h = pts @ plane[:3] + plane[3]
+    n_steps = np.clip(np.floor(h / step).astype(np.int64), 0, 200)
+    src = np.repeat(np.arange(len(pts)), n_steps)
+    t = (np.arange(len(src)) - np.repeat(np.cumsum(n_steps) - n_steps, n_steps) + 1) * step
+    return pts[src] - t[:, None] * plane[None, :3], src
+
+
+def _box_dist(local: np.ndarray, boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """Euclidean distance from points (N, 3) to the nearest of axis-aligned boxes; 0 inside."""
+    lo = np.stack([b[0] for b in boxes])[:, None, :]
+    hi = np.stack([b[1] for b in boxes])[:, None, :]
+    gap = np.maximum(np.maximum(lo - local[None], local[None] - hi), 0.0)
+    return np.sqrt((gap * gap).sum(-1)).min(0)
+
+
+def _gripper_boxes(g: Gripper, width: float, sweep: float = 0.1) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Finger and palm boxes in the grasp frame, swept ``sweep`` back along the approach."""
+    half_open = min(width / 2 + g.open_margin_m, g.max_opening_m / 2)
+    tip = g.tip_margin_m
+    base = tip - g.finger_depth_m
+    fw, ft = g.finger_width_m / 2, g.finger_thickness_m
+    outer = g.max_opening_m / 2 + ft
+    return [
+        (np.array([half_open, -fw, base - sweep]), np.array([half_open + ft, fw, tip])),
+        (np.array([-half_open - ft, -fw, base - sweep]), np.array([-half_open, fw, tip])),
+        (np.array([-outer, -fw * 2, base - g.palm_thickness_m - sweep]), np.array([outer, fw * 2, base])),
+    ]
+
+
+def _rotate(v: np.ndarray, axis: np.ndarray, ang: float) -> np.ndarray:
+    """Rodrigues rotation of v about a unit axis."""
+    return v * np.cos(ang) + np.cross(axis, v) * np.sin(ang) + axis * (axis @ v) * (1 - np.cos(ang))
+
+
+def propose_grasps(
+    depth: np.ndarray,
+    K: Intrinsics,
+    object_mask: np.ndarray,
+    region_mask: np.ndarray | None,
+    gripper: Gripper = Gripper(),
+    mode: Mode = "task",
+    n_samples: int = 300,
+    seed: int = 0,
+    avoid_mask: np.ndarray | None = None,
+    friction_deg: float = 20.0,
+    voxel_m: float = 0.002,
+    max_grasps: int = 20,
+    stats: dict[str, int] | None = None,
+) -> list[Grasp]:
+    """Ranked collision-free antipodal grasps with both contacts in the region, best first.
+
+    ``mode``: "task" samples in the graspable ``region_mask``; "handover" in the functional one
+    (pass the graspable mask as ``avoid_mask`` to keep the gripper off it); "baseline" ignores
+    ``region_mask`` and samples on the whole object. Gripper boxes (and ``avoid_mask`` points,
+    inflated by 1 cm) are checked against the full back-projected scene plus the object's walls.
+    Score = 0.4 antipodality + 0.3 centredness in the region + 0.2 clearance + 0.1 approach
+    alignment with the preferred direction (towards the support plane, else the view ray).
+    ``stats``, when given, is filled with how many sampled contacts each check rejected.
+    """
+    if mode not in _PART_OF_MODE:
+        raise ValueError(f"mode must be one of {sorted(_PART_OF_MODE)}, got {mode!r}")
+    depth = np.asarray(depth, dtype=np.float64)
+    _check_image("depth", depth, K)
+    obj = np.asarray(object_mask, dtype=bool)
+    _check_image("object_mask", obj, K)
+    if mode == "baseline":
+        region = obj
+    elif region_mask is None:
+        raise ValueError(f"mode {mode!r} needs a region_mask")
+    else:
+        _check_image("region_mask", region_mask, K)
+        region = np.asarray(region_mask, dtype=bool) & obj
+    avoid = np.zeros_like(obj) if avoid_mask is None else np.asarray(avoid_mask, dtype=bool)
+    _check_image("avoid_mask", avoid, K)
+    rng = np.random.default_rng(seed)
+
+    valid = np.isfinite(depth) & (depth > 0)
+    obj = obj & valid
+    if region.sum() < 3:
+        return []
+    scene_pts, _ = _backproject_px(depth, K, valid & ~obj)
+    sub = scene_pts[rng.choice(len(scene_pts), size=min(len(scene_pts), 3000), replace=False)]
+    plane = _fit_plane(sub, rng)
+    scene = _Scene(np.where(valid, depth, 0.0), K, obj, plane)
+
+    pts, px = _backproject_px(depth, K, obj)
+    flags = np.stack([region[px[:, 1], px[:, 0]], avoid[px[:, 1], px[:, 0]]], axis=1)
+    n_wall = 0
+    if plane is not None:
+        edge = obj & ~cv2.erode(obj.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        on_edge = edge[px[:, 1], px[:, 0]]
+        wall, src = _walls(pts[on_edge], plane, voxel_m)
+        pts = np.concatenate([pts, wall])
+        flags = np.concatenate([flags, flags[on_edge][src]])
+        n_wall = len(wall)
+    # Surface and wall normals are estimated apart so the crease between them (where side
+    # contacts are) does not blur into a diagonal normal.
+    is_wall = np.arange(len(pts)) >= len(pts) - n_wall
+    keep = _voxel_keep(pts, voxel_m)
+    pts, flags, is_wall = pts[keep], flags[keep], is_wall[keep]
+    normals = np.zeros_like(pts)
+    for sel_w in (~is_wall, is_wall):
+        if sel_w.sum() >= 3:
+            normals[sel_w] = estimate_normals(pts[sel_w])
+
+    # Orient normals out of the solid: a step along +n should leave it, along -n enter it.
+    eps = np.maximum(0.003, 2.0 * pts[:, 2] / K.fx)[:, None]
+    out_p = ~scene.inside(pts + eps * normals)
+    out_m = ~scene.inside(pts - eps * normals)
+    flip = (~out_p & out_m) | ((out_p == out_m) & (np.einsum("ij,ij->i", normals, pts) > 0))
+    normals[flip] *= -1
+
+    usable = flags[:, 0] & (np.linalg.norm(normals, axis=1) > 0.5)
+    if mode != "baseline":
+        usable &= ~flags[:, 1]
+    cand = np.nonzero(usable)[0]
+    if len(cand) == 0:
+        return []
+    sel = rng.choice(cand, size=min(n_samples, len(cand)), replace=False)
+    p1, n1 = pts[sel], normals[sel]
+    ts = np.arange(1, int(np.ceil((gripper.max_opening_m + 0.01) / voxel_m)) + 1) * voxel_m
+    inside = scene.inside(p1[:, None, :] - ts[None, :, None] * n1[:, None, :])
+    entered = inside[:, : max(2, int(np.ceil(eps.max() / voxel_m)) + 1)].any(1)
+    first_in = inside.argmax(1)
+    gone = ~inside & (np.arange(len(ts))[None, :] > first_in[:, None])
+    has_exit = gone.any(1) & entered
+    t_exit = ts[gone.argmax(1)] - voxel_m / 2
+    guess = p1 - t_exit[:, None] * n1
+
+    cos_fc = np.cos(np.radians(friction_deg))
+    dt = cv2.distanceTransform(region.astype(np.uint8), cv2.DIST_L2, 5)
+    dt_max = max(float(dt.max()), 1e-6)
+    # Collision cloud: the background near the object coarsely, the object (with walls) finely.
+    lo, hi = pts.min(0) - 0.2, pts.max(0) + 0.2
+    bg = scene_pts[((scene_pts >= lo) & (scene_pts <= hi)).all(1)]
+    scene_cloud = np.concatenate([bg[_voxel_keep(bg, 0.005)], pts[_voxel_keep(pts, 1.5 * voxel_m)]])
+    avoid_cloud = pts[flags[:, 1]]
+    prefer = -plane[:3] if plane is not None else np.array([0.0, 0.0, 1.0])
+
+    grasps: list[Grasp] = []
+    count = stats if stats is not None else {}
+    count.update(sampled=len(sel), no_exit=int((~has_exit).sum()), no_opposite=0, outside_region=0)
+    count.update(width=0, friction=0, collision=0, accepted=0)
+    for i in np.nonzero(has_exit)[0]:
+        d = np.linalg.norm(pts - guess[i], axis=1)
+        j = int(d.argmin())
+        if d[j] > 2.5 * voxel_m:
+            count["no_opposite"] += 1
+            continue
+        if not flags[j, 0] or (flags[j, 1] and mode != "baseline"):
+            count["outside_region"] += 1
+            continue
+        a = pts[j] - p1[i]
+        width = float(np.linalg.norm(a))
+        if width < 0.003 or width > gripper.max_opening_m - 0.005:
+            count["width"] += 1
+            continue
+        a /= width
+        anti = min(float(-n1[i] @ a), float(normals[j] @ a))
+        if anti < cos_fc:
+            count["friction"] += 1
+            continue
+        g = _best_approach(p1[i], pts[j], a, width, prefer, gripper, scene_cloud, avoid_cloud, plane)
+        if g is None:
+            count["collision"] += 1
+            continue
+        count["accepted"] += 1
+        centre, R, clearance, align = g
+        uv = K.fx * centre[0] / centre[2] + K.cx, K.fy * centre[1] / centre[2] + K.cy
+        ui, vi = int(np.clip(round(uv[0]), 0, K.width - 1)), int(np.clip(round(uv[1]), 0, K.height - 1))
+        parts = {
+            "antipodal": (anti - cos_fc) / (1 - cos_fc),
+            "centred": float(dt[vi, ui]) / dt_max,
+            "clearance": clearance,
+            "approach": align,
+        }
+        score = 0.4 * parts["antipodal"] + 0.3 * parts["centred"] + 0.2 * parts["clearance"] + 0.1 * align
+        grasps.append(
+            Grasp(centre, R, width, float(score), np.stack([p1[i], pts[j]]), _PART_OF_MODE[mode], parts)
+        )
+    grasps.sort(key=lambda g: -g.score)
+    return grasps[:max_grasps]
+
+
+def _best_approach(
+    c0: np.ndarray,
+    c1: np.ndarray,
+    axis: np.ndarray,
+    width: float,
+    prefer: np.ndarray,
+    g: Gripper,
+    cloud: np.ndarray,
+    avoid_cloud: np.ndarray,
+    plane: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, float, float] | None:
+    """The collision-free approach about ``axis`` closest to ``prefer``: (centre, R, clearance, alignment)."""
+    z0 = prefer - (prefer @ axis) * axis
+    if np.linalg.norm(z0) < 0.2:  # closing axis nearly along the preferred direction
+        z0 = np.cross(axis, np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0]))
+    z0 /= np.linalg.norm(z0)
+    centre = (c0 + c1) / 2
+    near = cloud[np.linalg.norm(cloud - centre, axis=1) < 0.2]
+    near_avoid = (
+        avoid_cloud[np.linalg.norm(avoid_cloud - centre, axis=1) < 0.2] if len(avoid_cloud) else avoid_cloud
+    )
+    boxes = _gripper_boxes(g, width)
+    for ang in np.radians([0, 20, -20, 40, -40, 60, -60, 90, -90]):
+        z = _rotate(z0, axis, float(ang))
+        R = np.stack([axis, np.cross(z, axis), z], axis=1)
+        local = (near - centre) @ R
+        dist = _box_dist(local, boxes) if len(local) else np.array([1.0])
+        if (dist < 1e-3).any():
+            continue
+        if plane is not None:
+            corners = np.array(
+                [
+                    [lo[0] if b & 1 else hi[0], lo[1] if b & 2 else hi[1], lo[2] if b & 4 else hi[2]]
+                    for lo, hi in boxes
+                    for b in range(8)
+                ]
+            )
+            if ((centre + corners @ R.T) @ plane[:3] + plane[3] < 1e-3).any():
+                continue
+        if len(near_avoid):
+            la = (near_avoid - centre) @ R
+            if (_box_dist(la, boxes) < 0.01).any():
+                continue
+        return centre, R, float(min(1.0, dist.min() / 0.01)), float(max(0.0, z @ prefer))
+    return None

@@ -1,0 +1,166 @@
+"""Ego4D readers: narration.json (both passes) and fho_main.json (critical frames and boxes).
+
+Ego4D canonical videos are 30 fps and number frames from 0. egomine numbers frames from 1 in
+every source (frame k is at t = (k - 1) / F, see frames.py), so Ego4D frame f becomes egomine
+frame f + 1 here and nowhere else.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from egomine.errors import InputError
+from egomine.io.epic import NarrationTable
+from egomine.io.paths import validate_id
+from egomine.io.problems import InputProblem
+from egomine.types import Box, Narration
+
+EGO4D_FPS = 30
+# '#C C', '#c C', '#CC', '# C' ... : the camera wearer; the rest of the text follows.
+_WEARER_TAG = re.compile(r"^\s*#\s*c\s*c?\b\s*", re.IGNORECASE)
+_SKIP_WORDS = frozenset(
+    "a an the some his her its their this that these those another other up down out back on off in into "
+    "onto from with to of over around away at by for through again".split())
+
+
+def _load_json(path: Path) -> object:
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(path, f"cannot read: {e}") from e
+    except json.JSONDecodeError as e:
+        raise InputError(path, f"invalid JSON: {e.msg}", e.lineno) from e
+
+
+def lemma(word: str) -> str:
+    """A small lemmatiser for narration verbs and nouns: -ies, -es, -s, -ing (cutting -> cut)."""
+    w = word.lower()
+    if w.endswith("ing") and len(w) > 5:
+        w = w[:-3]
+        return w[:-1] if len(w) > 2 and w[-1] == w[-2] and w[-1] not in "lsz" else w
+    if w.endswith("ies") and len(w) > 4:
+        return w[:-3] + "y"
+    if w.endswith(("ches", "shes", "sses", "xes", "zes", "oes")):
+        return w[:-2]
+    if w.endswith("s") and not w.endswith(("ss", "us")) and len(w) > 3:
+        return w[:-1]
+    return w
+
+
+def parse_verb_noun(text: str) -> tuple[str, str]:
+    """(verb, noun) of a camera-wearer narration without its tag: 'C picks a knife' -> ('pick', 'knife')."""
+    words = re.findall(r"[A-Za-z][A-Za-z'-]*", text)
+    if words and words[0] in ("C", "c"):
+        words = words[1:]
+    if not words:
+        return "", ""
+    noun = next((w for w in words[1:] if w.lower() not in _SKIP_WORDS), "")
+    return lemma(words[0]), lemma(noun) if noun else ""
+
+
+def read_ego4d_narrations(path: Path) -> NarrationTable:
+    """Camera-wearer narrations of both passes; #unsure, #summary and #O entries are reported, not kept."""
+    data = _load_json(path)
+    if not isinstance(data, dict):
+        raise InputError(path, "expected an object of video_uid -> narration passes", 1)
+    table = NarrationTable()
+    for uid, passes in data.items():
+        try:
+            validate_id(uid, "video_uid")
+        except ValueError as e:
+            table.problems.append(InputProblem(str(path), None, str(e)))
+            continue
+        if not isinstance(passes, dict):
+            continue
+        for pass_no in (1, 2):
+            entries = (passes.get(f"narration_pass_{pass_no}") or {}).get("narrations") or []
+            for k, entry in enumerate(entries):
+                where = f"{uid}.narration_pass_{pass_no}.narrations[{k}]"
+                try:
+                    text = str(entry["narration_text"])
+                    t = float(entry["timestamp_sec"])
+                    f = entry.get("timestamp_frame")
+                    frame0 = int(f) if f is not None else int(t * EGO4D_FPS)
+                except (KeyError, TypeError, ValueError) as e:
+                    table.problems.append(InputProblem(str(path), None, f"{where}: malformed entry ({e})"))
+                    continue
+                low = text.lower()
+                tag = next((t for t in ("#unsure", "#summary") if t in low), None)
+                if tag is None and not _WEARER_TAG.match(text):
+                    tag = "not a camera-wearer (#C) narration"
+                if tag:
+                    table.problems.append(InputProblem(str(path), None, f"{where}: skipped ({tag}): {text!r}"))
+                    continue
+                clean = _WEARER_TAG.sub("", text, count=1).strip()
+                verb, noun = parse_verb_noun(clean)
+                table.rows.append(Narration(
+                    narration_id=f"{uid}_{pass_no}_{k}", video_id=uid, participant_id="",
+                    start_frame=frame0 + 1, stop_frame=frame0 + 1, start_sec=t, stop_sec=t,
+                    narration=clean, verb=verb, verb_class=-1, noun=noun, noun_class=-1,
+                    all_nouns=(noun,) if noun else (), source=f"{path}:{where}"))
+    return table
+
+
+@dataclass(frozen=True)
+class FhoBox:
+    object_type: str  # left_hand, right_hand, object_of_change, tool
+    noun: str | None
+    box: Box  # x1, y1, x2, y2 pixels of the canonical video
+
+
+@dataclass(frozen=True)
+class FhoAction:
+    """One FHO narrated action; frame numbers are egomine's (Ego4D frame + 1)."""
+
+    video_uid: str
+    clip_uid: str | None
+    index: int
+    start_frame: int
+    end_frame: int
+    narration: str
+    verb: str | None
+    fps: float
+    width: int
+    height: int
+    critical_frames: dict[str, int] = field(default_factory=dict)
+    boxes: dict[str, tuple[FhoBox, ...]] = field(default_factory=dict)  # frame type -> boxes
+
+
+def _fho_box(b: dict) -> FhoBox:
+    bb = b["bbox"]
+    x, y, w, h = float(bb["x"]), float(bb["y"]), float(bb["width"]), float(bb["height"])
+    return FhoBox(str(b["object_type"]), b.get("structured_noun"), (x, y, x + w, y + h))
+
+
+def read_fho(path: Path) -> list[FhoAction]:
+    """Narrated actions of fho_main.json with critical frames and boxes (x, y, w, h -> x1, y1, x2, y2)."""
+    data = _load_json(path)
+    if not isinstance(data, dict) or not isinstance(data.get("videos"), list):
+        raise InputError(path, "expected an object with a 'videos' list (fho_main.json)", 1)
+    out: list[FhoAction] = []
+    for vi, video in enumerate(data["videos"]):
+        where = f"videos[{vi}]"
+        try:
+            uid = validate_id(video["video_uid"], "video_uid")
+            meta = video.get("video_metadata") or {}
+            fps, w, h = float(meta.get("fps", EGO4D_FPS)), int(meta.get("width", 0)), int(meta.get("height", 0))
+            for ii, interval in enumerate(video.get("annotated_intervals") or []):
+                if interval.get("redacted"):
+                    continue
+                for ai, a in enumerate(interval.get("narrated_actions") or []):
+                    where = f"videos[{vi}].annotated_intervals[{ii}].narrated_actions[{ai}]"
+                    crit = {k: int(v) + 1 for k, v in (a.get("critical_frames") or {}).items() if v is not None}
+                    boxes = {str(fr["frame_type"]): tuple(_fho_box(b) for b in fr.get("boxes") or [])
+                             for fr in a.get("frames") or []}
+                    out.append(FhoAction(
+                        video_uid=uid, clip_uid=interval.get("clip_uid"), index=len(out),
+                        start_frame=int(a["start_frame"]) + 1, end_frame=int(a["end_frame"]) + 1,
+                        narration=str(a.get("narration_text", "")),
+                        verb=a.get("structured_verb") or a.get("freeform_verb"),
+                        fps=fps, width=w, height=h, critical_frames=crit, boxes=boxes))
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise InputError(path, f"{where}: malformed FHO record ({type(e).__name__}: {e})") from e
+    return out

@@ -1,0 +1,1 @@
+"""Logic the mining stages share: detections in windows, contact evidence, frames and masks."""

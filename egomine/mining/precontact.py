@@ -1,0 +1,87 @@
+"""Pre-contact frames: walk back from a contact to where the object is fully visible.
+
+Shared by the take (``precontact``) and, through ``candidate_frames``, any stage that needs the
+last clean view of an object before a hand reaches it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from egomine.geometry.homography import (
+    HomographyLimits,
+    box_corners,
+    check_homography,
+    estimate_between,
+    homography_error_px,
+    project_points,
+)
+from egomine.mining import dets
+from egomine.types import Box, FrameDetections, box_area, box_centre, box_iou
+
+
+def candidate_frames(frames: dict[int, FrameDetections], contact_frame: int, side: int, contact_box: Box,
+                     *, max_back: int, max_area_ratio: float, max_hand_overlap: float) -> list[tuple[int, Box]]:
+    """Frames before contact, nearest first, where the active hand is not in contact and an object
+    box of similar area to the contact box is (almost) free of every hand."""
+    out = []
+    area = box_area(contact_box)
+    for f in range(contact_frame - 1, contact_frame - max_back - 1, -1):
+        d = frames.get(f)
+        if d is None or dets.in_contact(dets.hand_of(d, side)):
+            continue
+        best = None
+        for o in d.objects:
+            ratio = box_area(o.box) / max(area, 1e-6)
+            if not (1 / max_area_ratio <= ratio <= max_area_ratio):
+                continue
+            if any(dets.overlap_fraction(o.box, h.box) > max_hand_overlap for h in d.hands):
+                continue
+            dist = np.hypot(*np.subtract(box_centre(o.box), box_centre(contact_box)))
+            if best is None or dist < best[0]:
+                best = (dist, o.box)
+        if best is not None:
+            out.append((f, best[1]))
+    return out
+
+
+def projected_box(H: np.ndarray, box: Box) -> Box:
+    q = project_points(H, box_corners(box))
+    return (float(q[:, 0].min()), float(q[:, 1].min()), float(q[:, 0].max()), float(q[:, 1].max()))
+
+
+@dataclass
+class HomographyConfig:
+    method: str
+    ratio: float
+    estimator: str
+    threshold_px: float
+    region_scale: float
+    hand_margin_px: float
+    limits: HomographyLimits
+
+
+def masked_homography(img_a: np.ndarray, img_b: np.ndarray, box_a: Box, box_b: Box, hands_a: list[Box],
+                      hands_b: list[Box], cfg: HomographyConfig, seed: int):
+    """H_ab from features near the object and away from hands, checked against the limits.
+
+    Returns (estimate, reason or None, numbers, matched points a, matched points b)."""
+    shape = img_a.shape[:2]
+    size = (shape[1], shape[0])
+    mask_a = dets.feature_mask(shape, hands_a, cfg.hand_margin_px, dets.scale_box(box_a, cfg.region_scale, size))
+    mask_b = dets.feature_mask(shape, hands_b, cfg.hand_margin_px, dets.scale_box(box_b, cfg.region_scale, size))
+    est, pa, pb = estimate_between(img_a, img_b, mask_a, mask_b, method=cfg.method, ratio=cfg.ratio,
+                                   estimator=cfg.estimator, threshold_px=cfg.threshold_px, seed=seed)
+    reason, numbers = check_homography(est, box_a, cfg.limits)
+    return est, reason, numbers, pa, pb
+
+
+def chain_disagreement_px(H_direct: np.ndarray, H_chain: np.ndarray | None, box: Box) -> float:
+    return float("inf") if H_chain is None else homography_error_px(H_direct, H_chain, box)
+
+
+def box_match_iou(H: np.ndarray, contact_box: Box, candidate_box: Box) -> float:
+    """IoU of the contact box carried into the candidate frame with the candidate's box."""
+    return box_iou(projected_box(H, contact_box), candidate_box)

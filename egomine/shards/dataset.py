@@ -1,0 +1,147 @@
+"""A map-style torch Dataset over a shard index.
+
+Items are dicts: ``image`` float32 3xHxW RGB in [0, 1], ``label`` int64 HxW (0 background,
+i+1 = ``meta["affordances"][i]``), ``depth`` float32 1xHxW in [0, 1] (16-bit value / 65535;
+present only when the sample has depth) and ``meta`` (the sample's metadata dict).
+
+Shards are opened lazily in whichever process reads them, so the dataset pickles to DataLoader
+workers without file handles. With ``augment=True`` each item is resized to 476x476, randomly
+cropped to 448x448 and flipped horizontally and vertically (each with probability 1/2), the same
+way for image, label (nearest) and depth, as in the seed's GAT training (appendix C.2). The random
+draw depends only on (seed, epoch, index): call ``set_epoch`` before each epoch (workers that are
+not persistent see the new epoch).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from egomine.shards.index import SampleEntry, ShardIndex
+
+RESIZE = 476
+CROP = 448
+
+
+def select(
+    index: ShardIndex,
+    *,
+    nouns: set[str] | None = None,
+    affordances: set[str] | None = None,
+    min_quality: float | None = None,
+    exclude: set[str] | None = None,
+    include: set[str] | None = None,
+) -> list[SampleEntry]:
+    """Index entries passing every filter given (affordances: the sample has at least one of them)."""
+    nouns, affordances, exclude, include = (set(v) if v is not None else None
+                                            for v in (nouns, affordances, exclude, include))
+    out = []
+    for e in index:
+        if include is not None and e.sample_id not in include:
+            continue
+        if exclude and e.sample_id in exclude:
+            continue
+        if nouns is not None and e.noun not in nouns:
+            continue
+        if affordances is not None and not affordances.intersection(e.affordances):
+            continue
+        if min_quality is not None and e.quality < min_quality:
+            continue
+        out.append(e)
+    return out
+
+
+def augment_arrays(
+    image: np.ndarray, label: np.ndarray, depth: np.ndarray | None, rng: np.random.Generator,
+    resize: int = RESIZE, crop: int = CROP,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Resize, random-crop and flip image (HxWxC), label (HxW, nearest) and depth (HxW) alike."""
+    size = (resize, resize)
+    image = cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
+    label = cv2.resize(label, size, interpolation=cv2.INTER_NEAREST)
+    if depth is not None:
+        depth = cv2.resize(depth, size, interpolation=cv2.INTER_LINEAR)
+    y0, x0 = (int(v) for v in rng.integers(0, resize - crop + 1, size=2))
+    hflip, vflip = (bool(v) for v in rng.integers(0, 2, size=2))
+    arrays = [a[y0:y0 + crop, x0:x0 + crop] if a is not None else None for a in (image, label, depth)]
+    if hflip:
+        arrays = [a[:, ::-1] if a is not None else None for a in arrays]
+    if vflip:
+        arrays = [a[::-1] if a is not None else None for a in arrays]
+    image, label, depth = (np.ascontiguousarray(a) if a is not None else None for a in arrays)
+    return image, label, depth
+
+
+class ShardDataset(Dataset):
+    """Samples of a shard index, filtered; ``size`` repeats (or truncates) them to a fixed length."""
+
+    def __init__(
+        self,
+        index: Path | str | ShardIndex,
+        *,
+        nouns: set[str] | None = None,
+        affordances: set[str] | None = None,
+        min_quality: float | None = None,
+        exclude: set[str] | None = None,
+        include: set[str] | None = None,
+        augment: bool = False,
+        seed: int = 0,
+        size: int | None = None,
+    ):
+        self.index = index if isinstance(index, ShardIndex) else ShardIndex.load(Path(index))
+        self.entries = select(self.index, nouns=nouns, affordances=affordances, min_quality=min_quality,
+                              exclude=exclude, include=include)
+        if size is not None and size > 0 and not self.entries:
+            raise ValueError("no sample passes the filters, cannot fill a dataset of size > 0")
+        self.size = len(self.entries) if size is None else size
+        self.augment = augment
+        self.seed = seed
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def __len__(self) -> int:
+        return self.size
+
+    @property
+    def sample_ids(self) -> list[str]:
+        return [e.sample_id for e in self.entries]
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        if not 0 <= i < self.size:
+            raise IndexError(f"index {i} out of range for a dataset of {self.size}")
+        sample = self.index.open_sample(self.entries[i % len(self.entries)].sample_id)
+        image = cv2.cvtColor(sample.image(), cv2.COLOR_BGR2RGB)
+        label = sample.label()
+        depth = sample.depth()
+        if depth is not None:
+            depth = depth.astype(np.float32) / 65535.0
+        if self.augment:
+            rng = np.random.default_rng([self.seed, self.epoch, i])
+            image, label, depth = augment_arrays(image, label, depth, rng)
+        item: dict[str, Any] = {
+            "image": torch.from_numpy(image).permute(2, 0, 1).float().div_(255.0),
+            "label": torch.from_numpy(label.astype(np.int64)),
+            "meta": sample.meta,
+        }
+        if depth is not None:
+            item["depth"] = torch.from_numpy(depth[None].astype(np.float32))
+        return item
+
+
+def collate(batch: list[dict[str, Any]]) -> dict[str, Any]:
+    """Stack same-size items (e.g. augmented ones); ``meta`` stays a list; depth only if all have it."""
+    out: dict[str, Any] = {
+        "image": torch.stack([b["image"] for b in batch]),
+        "label": torch.stack([b["label"] for b in batch]),
+        "meta": [b["meta"] for b in batch],
+    }
+    if all("depth" in b for b in batch):
+        out["depth"] = torch.stack([b["depth"] for b in batch])
+    return out

@@ -1,0 +1,198 @@
+"""Procedural textures and flat object sprites (tools with part labels, targets, distractors).
+
+A sprite is drawn top-down at ``SPRITE_M_PER_PX`` metres per texture pixel with a label map:
+0 outside, 1 graspable part, 2 functional part, 3 body of a non-tool object. A tool's texture x
+axis runs from its graspable end (left) to its functional end (right).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+SPRITE_M_PER_PX = 0.002
+GRASP, FUNCTIONAL, BODY = 1, 2, 3
+
+# Tool noun -> functional affordance name (the graspable one is always "grasp").
+TOOL_AFFORDANCE = {"knife": "cut", "spoon": "scoop", "spatula": "support", "fork": "stick", "cup": "contain"}
+
+
+@dataclass(frozen=True)
+class Sprite:
+    noun: str
+    bgr: np.ndarray  # (h, w, 3) uint8
+    label: np.ndarray  # (h, w) uint8
+    grasp_px: tuple[float, float]  # texture point the hand holds
+    func_px: tuple[float, float]  # texture point that touches the target
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.bgr.shape[1], self.bgr.shape[0]
+
+
+def _rand_colour(rng: np.random.Generator, lo: int = 30, hi: int = 230) -> tuple[int, int, int]:
+    return tuple(int(v) for v in rng.integers(lo, hi, 3))
+
+
+def _shade(bgr: np.ndarray, rng: np.random.Generator, amount: float) -> np.ndarray:
+    """Low-frequency brightness variation plus fine grain, so surfaces are not flat colour."""
+    h, w = bgr.shape[:2]
+    low = cv2.resize(rng.normal(0, 1, (max(2, h // 16), max(2, w // 16))).astype(np.float32), (w, h))
+    fine = rng.normal(0, 0.35, (h, w)).astype(np.float32)
+    out = bgr.astype(np.float32) * (1 + amount * (low + fine))[..., None]
+    return np.clip(out, 0, 255).astype(np.uint8)
+
+
+def table_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
+    """Wood-like table with dense speckle and printed blobs (feature rich) and two plain placemats."""
+    base = np.array(_rand_colour(rng, 70, 190), np.float32)
+    x = np.arange(w, dtype=np.float32)[None, :]
+    y = np.arange(h, dtype=np.float32)[:, None]
+    grain = np.sin(y * rng.uniform(0.15, 0.3) + 3 * np.sin(x * 0.01 + rng.uniform(0, 6)))
+    img = base[None, None, :] * (0.85 + 0.12 * grain)[..., None]
+    img = np.clip(img + rng.normal(0, 14, (h, w, 1)), 0, 255).astype(np.uint8)
+    for _ in range(w * h // 900):  # printed pattern: small blobs and strokes of random colour
+        c = (int(rng.integers(0, w)), int(rng.integers(0, h)))
+        col = _rand_colour(rng, 0, 255)
+        if rng.random() < 0.6:
+            cv2.circle(img, c, int(rng.integers(1, 5)), col, -1, cv2.LINE_AA)
+        else:
+            d = rng.integers(-8, 9, 2)
+            cv2.line(img, c, (c[0] + int(d[0]), c[1] + int(d[1])), col, 1, cv2.LINE_AA)
+    for _ in range(2):  # textureless placemats
+        x0, y0 = int(rng.integers(0, w - 80)), int(rng.integers(0, h - 60))
+        cv2.rectangle(img, (x0, y0), (x0 + int(rng.integers(50, 90)), y0 + int(rng.integers(40, 70))),
+                      _rand_colour(rng, 90, 220), -1)
+    return img
+
+
+def wall_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
+    """Mostly plain painted wall (textureless) with a tiled splashback strip and a poster."""
+    img = np.full((h, w, 3), _rand_colour(rng, 150, 235), np.uint8)
+    img = _shade(img, rng, 0.03)
+    tile = int(rng.integers(14, 22))
+    y1 = h - int(h * rng.uniform(0.3, 0.45))
+    tc = np.array(_rand_colour(rng, 80, 220))
+    for ty in range(y1, h, tile):
+        for tx in range(0, w, tile):
+            jitter = rng.integers(-18, 19, 3)
+            cv2.rectangle(img, (tx + 1, ty + 1), (tx + tile - 2, ty + tile - 2),
+                          tuple(int(v) for v in np.clip(tc + jitter, 0, 255)), -1)
+    px, py = int(rng.integers(10, w - 90)), int(rng.integers(5, max(6, y1 - 70)))
+    poster = rng.integers(0, 255, (8, 10, 3), dtype=np.uint8)
+    img[py:py + 64, px:px + 80] = cv2.resize(poster, (80, 64), interpolation=cv2.INTER_NEAREST)
+    return img
+
+
+def board_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
+    """Chopping board: light wood with knife scratches."""
+    img = np.full((h, w, 3), _rand_colour(rng, 120, 210), np.uint8)
+    img = _shade(img, rng, 0.06)
+    for _ in range(w * h // 300):
+        p = rng.integers(0, [w, h])
+        d = rng.integers(-10, 11, 2)
+        cv2.line(img, tuple(int(v) for v in p), tuple(int(v) for v in p + d), (60, 70, 90), 1, cv2.LINE_AA)
+    return img
+
+
+def _canvas(w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.zeros((h, w, 3), np.uint8), np.zeros((h, w), np.uint8)
+
+
+def _fill(bgr, label, draw, colour, lab) -> None:
+    """Draw a filled shape into a mask, then paint colour and label through it."""
+    m = np.zeros(label.shape, np.uint8)
+    draw(m)
+    bgr[m > 0] = colour
+    label[m > 0] = lab
+
+
+def make_tool(noun: str, rng: np.random.Generator) -> Sprite:
+    """A tool sprite: distinct shape and appearance for the graspable and the functional part."""
+    handle = _rand_colour(rng, 20, 200)
+    metal = tuple(int(v) for v in rng.integers(150, 200) + rng.integers(-10, 11, 3))
+    if noun == "knife":
+        bgr, lab = _canvas(128, 20)
+        _fill(bgr, lab, lambda m: cv2.rectangle(m, (2, 4), (52, 15), 255, -1), handle, GRASP)
+        blade = np.array([[53, 3], [110, 3], [126, 9], [112, 16], [53, 16]], np.int32)
+        _fill(bgr, lab, lambda m: cv2.fillPoly(m, [blade], 255), metal, FUNCTIONAL)
+        cv2.line(bgr, (55, 15), (112, 15), (240, 240, 240), 1)
+        for x in (14, 30, 44):
+            cv2.circle(bgr, (x, 9), 2, (210, 210, 210), -1)
+        grasp, func = (27.0, 9.5), (100.0, 10.0)
+    elif noun == "spoon":
+        bgr, lab = _canvas(110, 26)
+        _fill(bgr, lab, lambda m: cv2.rectangle(m, (2, 10), (74, 15), 255, -1), handle, GRASP)
+        _fill(bgr, lab, lambda m: cv2.ellipse(m, (91, 13), (17, 11), 0, 0, 360, 255, -1), metal, FUNCTIONAL)
+        cv2.ellipse(bgr, (93, 13), (10, 6), 0, 0, 360, tuple(min(255, c + 40) for c in metal), -1)
+        grasp, func = (30.0, 12.5), (91.0, 13.0)
+    elif noun == "spatula":
+        bgr, lab = _canvas(116, 40)
+        _fill(bgr, lab, lambda m: cv2.rectangle(m, (2, 16), (64, 24), 255, -1), handle, GRASP)
+        head = _rand_colour(rng, 20, 120)
+        _fill(bgr, lab, lambda m: cv2.rectangle(m, (65, 3), (113, 36), 255, -1), head, FUNCTIONAL)
+        for y in (10, 17, 24, 31):
+            cv2.line(bgr, (72, y), (106, y), tuple(min(255, c + 70) for c in head), 2)
+        grasp, func = (30.0, 20.0), (100.0, 20.0)
+    elif noun == "fork":
+        bgr, lab = _canvas(104, 24)
+        _fill(bgr, lab, lambda m: cv2.rectangle(m, (2, 9), (62, 15), 255, -1), handle, GRASP)
+
+        def tines(m):
+            cv2.rectangle(m, (63, 4), (74, 19), 255, -1)
+            for y in (4, 9, 14, 18):
+                cv2.rectangle(m, (74, y), (100, y + 1), 255, -1)
+        _fill(bgr, lab, tines, metal, FUNCTIONAL)
+        grasp, func = (28.0, 12.0), (88.0, 11.5)
+    elif noun == "cup":
+        bgr, lab = _canvas(72, 52)
+        _fill(bgr, lab, lambda m: cv2.ellipse(m, (18, 26), (15, 9), 0, 0, 360, 255, 5), handle, GRASP)
+        body = _rand_colour(rng, 60, 240)
+        _fill(bgr, lab, lambda m: cv2.circle(m, (46, 26), 24, 255, -1), body, FUNCTIONAL)
+        cv2.circle(bgr, (46, 26), 20, tuple(int(c * 0.55) for c in body), -1)
+        cv2.circle(bgr, (46, 26), 24, tuple(int(c * 0.8) for c in body), 2)
+        grasp, func = (8.0, 26.0), (46.0, 26.0)
+    else:
+        raise ValueError(f"no synthetic tool called {noun!r}; known: {', '.join(TOOL_AFFORDANCE)}")
+    return Sprite(noun, _shade(bgr, rng, 0.05), lab, grasp, func)
+
+
+def make_object(noun: str, rng: np.random.Generator) -> Sprite:
+    """A non-tool object (target or distractor), labelled BODY; its anchor points are its centre."""
+    if noun == "bread":
+        bgr, lab = _canvas(90, 56)
+        _fill(bgr, lab, lambda m: cv2.ellipse(m, (45, 28), (43, 26), 0, 0, 360, 255, -1), (60, 120, 180), BODY)
+        for x in range(15, 80, 12):
+            cv2.line(bgr, (x, 10), (x + 6, 46), (40, 80, 130), 2, cv2.LINE_AA)
+    elif noun in ("food", "meat", "onion", "water"):
+        # A container seen from above holding the named content (the target is the content).
+        bgr, lab = _canvas(84, 84)
+        rim = (40, 40, 40) if noun in ("onion", "water") else _rand_colour(rng, 120, 240)
+        _fill(bgr, lab, lambda m: cv2.circle(m, (42, 42), 41, 255, -1), rim, BODY)
+        content = {"food": (90, 170, 220), "meat": (70, 70, 160), "onion": (200, 220, 230),
+                   "water": (150, 90, 40)}[noun]
+        cv2.circle(bgr, (42, 42), 33, content, -1)
+        for _ in range(40 if noun != "water" else 0):
+            p = tuple(int(v) for v in 42 + rng.integers(-26, 27, 2))
+            cv2.circle(bgr, p, int(rng.integers(1, 4)), tuple(int(c * 0.7) for c in content), -1)
+    elif noun == "plate":
+        bgr, lab = _canvas(80, 80)
+        _fill(bgr, lab, lambda m: cv2.circle(m, (40, 40), 39, 255, -1), (235, 235, 235), BODY)
+        cv2.circle(bgr, (40, 40), 28, (215, 215, 220), 2)
+    elif noun == "sponge":
+        bgr, lab = _canvas(50, 30)
+        _fill(bgr, lab, lambda m: cv2.rectangle(m, (1, 1), (48, 28), 255, -1), (60, 200, 220), BODY)
+        bgr[15:, :] = np.where(lab[15:, :, None] > 0, np.array([40, 140, 60], np.uint8), bgr[15:, :])
+    elif noun == "container":
+        bgr, lab = _canvas(64, 48)
+        _fill(bgr, lab, lambda m: cv2.rectangle(m, (1, 1), (62, 46), 255, -1), _rand_colour(rng), BODY)
+        cv2.putText(bgr, "OAT", (6, 32), cv2.FONT_HERSHEY_SIMPLEX, 0.6, _rand_colour(rng), 2)
+    else:
+        raise ValueError(f"no synthetic object called {noun!r}")
+    return Sprite(noun, _shade(bgr, rng, 0.05), lab, (bgr.shape[1] / 2, bgr.shape[0] / 2),
+                  (bgr.shape[1] / 2, bgr.shape[0] / 2))
+
+
+DISTRACTORS = ("plate", "sponge", "container")

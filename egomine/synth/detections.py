@@ -1,0 +1,62 @@
+"""Hand-object detections in the 100DOH / EPIC HOA semantics, made from a frame's exact truth plus noise."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from egomine.synth.camera import HEIGHT, WIDTH
+from egomine.synth.presets import Preset
+from egomine.synth.scene import FrameTruth
+from egomine.types import (
+    Box,
+    FrameDetections,
+    HandDetection,
+    HandSide,
+    HandState,
+    ObjectDetection,
+    box_centre,
+)
+
+
+def _jitter(box: Box, rng: np.random.Generator, sigma: float) -> Box:
+    """Box corners moved by N(0, sigma) px, kept ordered and inside the frame."""
+    b = np.asarray(box, np.float64) + rng.normal(0.0, sigma, 4)
+    x1, x2 = np.clip(sorted((b[0], b[2])), 0, WIDTH)
+    y1, y2 = np.clip(sorted((b[1], b[3])), 0, HEIGHT)
+    return (float(x1), float(y1), float(max(x2, x1 + 1)), float(max(y2, y1 + 1)))
+
+
+def frame_detections(t: FrameTruth, contact_frame: int, p: Preset, rng: np.random.Generator,
+                     frame: int) -> FrameDetections:
+    """Detections of one frame: the active right hand (NO_CONTACT before ``contact_frame``, then
+    PORTABLE_OBJECT with its offset towards the tool box), an idle left hand, and object boxes for
+    the tool, the target and the distractors."""
+    u = rng.random(8)  # dropout, score and flicker draws of this frame
+    hands: list[HandDetection] = []
+    objects: list[ObjectDetection] = []
+    tool_det = None
+    if t.tool_box is not None and u[0] >= p.object_dropout:
+        tool_det = ObjectDetection(_jitter(t.tool_box, rng, p.det_jitter_px), float(0.85 + 0.14 * u[1]))
+        objects.append(tool_det)
+    if t.target_box is not None and u[2] >= p.object_dropout:
+        objects.append(ObjectDetection(_jitter(t.target_box, rng, p.det_jitter_px), float(0.7 + 0.25 * u[3])))
+    for b in t.distractor_boxes:
+        objects.append(ObjectDetection(_jitter(b, rng, p.det_jitter_px), float(rng.uniform(0.55, 0.95))))
+    if t.hand_box is not None and u[4] >= p.hand_dropout:
+        box = _jitter(t.hand_box, rng, p.det_jitter_px)
+        in_contact = frame >= contact_frame
+        if abs(frame - contact_frame) <= p.flicker_frames and u[5] < p.state_flicker:
+            in_contact = not in_contact
+        if in_contact:
+            target = box_centre(tool_det.box) if tool_det is not None else box_centre(t.tool_box or box)
+            c = box_centre(box)
+            offset = (target[0] - c[0], target[1] - c[1])
+        else:
+            offset = tuple(float(v) for v in rng.normal(0.0, 3.0, 2))
+        state = HandState.PORTABLE_OBJECT if in_contact else HandState.NO_CONTACT
+        hands.append(HandDetection(box, float(0.9 + 0.09 * u[6]), state, HandSide.RIGHT, offset))
+    if t.second_hand_box is not None and u[7] >= p.hand_dropout:
+        hands.append(HandDetection(_jitter(t.second_hand_box, rng, p.det_jitter_px),
+                                   float(rng.uniform(0.8, 0.99)), HandState.NO_CONTACT, HandSide.LEFT,
+                                   tuple(float(v) for v in rng.normal(0.0, 3.0, 2))))
+    return FrameDetections(frame=frame, hands=tuple(hands), objects=tuple(objects))

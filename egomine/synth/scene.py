@@ -1,0 +1,332 @@
+"""One interaction segment: a sampled static scene, a scripted hand and tool, and per-frame rendering.
+
+Local time tau (seconds from the segment start) drives everything: the camera trajectory, the hand
+approaching the tool's graspable part (arriving at ``t_grasp``), the lift, and either the carry to
+the target and the tool use (touch at ``t_touch``) or the tool carried out of view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from egomine.synth.assets import (
+    DISTRACTORS,
+    FUNCTIONAL,
+    SPRITE_M_PER_PX,
+    Sprite,
+    board_texture,
+    make_object,
+    make_tool,
+    table_texture,
+    wall_texture,
+)
+from egomine.synth.camera import HEIGHT, WIDTH, Plane, Pose, Trajectory, horizontal_plane
+from egomine.synth.presets import Preset
+from egomine.synth.render import HandPose, Layer, composite, finish, hand_masks, paint_skin, warp_label
+from egomine.types import Box
+
+TABLE_M_PER_PX = 0.002
+WALL_Y = 0.6
+GAP_S = 0.25  # hand-free lead-in of a segment (the "short gap" between interactions)
+MARKER_OFFSET_M = 0.05  # the test marker sits this far beyond the tool's functional end
+
+# Tool -> (tool-use narration verb, verb class, target noun, target noun class, on the board?).
+TOOL_USE = {
+    "knife": ("cut", 7, "bread", 33, True),
+    "spoon": ("scoop", 16, "food", 34, False),
+    "spatula": ("mix", 10, "onion", 16, False),
+    "fork": ("mix", 10, "meat", 28, False),
+    "cup": ("pour", 9, "water", 27, False),
+}
+
+
+def smoothstep(x: float) -> float:
+    x = min(1.0, max(0.0, x))
+    return x * x * (3 - 2 * x)
+
+
+def sprite_plane(sprite: Sprite, centre: np.ndarray, yaw: float, name: str) -> Plane:
+    """The horizontal plane of a sprite whose texture centre lies at world point ``centre``."""
+    w, h = sprite.size
+    p = horizontal_plane(name, 0.0, 0.0, float(centre[2]), SPRITE_M_PER_PX, yaw)
+    origin = centre - SPRITE_M_PER_PX * ((w - 1) / 2 * p.e1 + (h - 1) / 2 * p.e2)
+    return Plane(name, origin, p.e1, p.e2, SPRITE_M_PER_PX)
+
+
+def box_of(mask: np.ndarray) -> Box | None:
+    """Tight pixel box of a mask (x2, y2 inclusive pixel centres + 1), or None when empty."""
+    ys, xs = np.nonzero(mask)
+    if xs.size == 0:
+        return None
+    return (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
+
+
+@dataclass
+class FrameTruth:
+    """What one rendered frame contains (exact, before any detection noise)."""
+
+    hand_box: Box | None
+    second_hand_box: Box | None
+    tool_box: Box | None
+    target_box: Box | None
+    distractor_boxes: list[Box]
+    held: bool
+    touching: bool  # hand mask overlaps the tool mask
+    tool_fully_visible: bool  # whole tool inside the image and covered by no hand or arm
+    hand_clear: bool  # hand mask dilated by 2 px does not touch the tool
+    func_visible: bool  # whole functional part inside the image and uncovered
+    func_on_target: bool  # visible functional part overlaps the target mask
+    tool_label: np.ndarray = field(repr=False)  # visible tool labels (0/1/2), full frame
+
+
+@dataclass
+class Segment:
+    """A sampled interaction scene; ``render(tau)`` draws it at local time tau."""
+
+    preset: Preset
+    tool: str
+    with_tool_use: bool
+    traj: Trajectory
+    planes: list[tuple[Plane, np.ndarray]]  # (plane, texture) back to front
+    tool_sprite: Sprite
+    tool_rest: np.ndarray  # sprite centre on the table
+    tool_yaw: float
+    target_sprite: Sprite | None
+    target_centre: np.ndarray | None
+    target_slide: np.ndarray  # m/s
+    distractors: list[tuple[Sprite, np.ndarray, float, np.ndarray]]  # sprite, centre, yaw, velocity
+    skin: tuple[int, int, int]
+    hand_scale: float
+    entry: np.ndarray
+    second_entry: np.ndarray
+    second_hover: np.ndarray
+    light_phase: float
+    t_enter: float
+    t_grasp: float
+    t_lift: float
+    t_carry: float
+    t_touch: float
+    t_end: float
+
+    # ------------------------------------------------------------ scripted motion
+    def plane(self, name: str) -> Plane:
+        for p, _ in self.planes:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+    def _point(self, centre: np.ndarray, yaw: float, px: tuple[float, float]) -> np.ndarray:
+        return sprite_plane(self.tool_sprite, centre, yaw, "tool").world(np.array(px))[0]
+
+    def target_at(self, tau: float) -> np.ndarray | None:
+        if self.target_centre is None:
+            return None
+        return self.target_centre + self.target_slide * min(tau, self.t_carry)
+
+    def _centre_for_func(self, func_world: np.ndarray, yaw: float) -> np.ndarray:
+        """Sprite centre that puts the functional point at ``func_world``."""
+        return func_world - (self._point(np.zeros(3), yaw, self.tool_sprite.func_px))
+
+    def tool_pose(self, tau: float) -> tuple[np.ndarray, float]:
+        """Tool sprite centre (world) and yaw at tau: resting, lifted, carried, used."""
+        rest, yaw = self.tool_rest, self.tool_yaw
+        if tau <= self.t_lift:
+            return rest, yaw
+        if not self.with_tool_use:  # carried up and towards the wearer, out of view
+            s = smoothstep((tau - self.t_lift) / (self.t_end - self.t_lift))
+            return rest + s * np.array([0.05, -0.35, 0.25]), yaw
+        tgt = self.target_at(self.t_carry)
+        func_rest = self._point(rest, yaw, self.tool_sprite.func_px)
+        away = func_rest[:2] - tgt[:2]
+        away = away / (np.linalg.norm(away) + 1e-9)
+        hover = np.array([*(tgt[:2] + 0.12 * away), tgt[2] + 0.07])
+        touch = np.array([*(tgt[:2] + 0.005 * away), tgt[2] + 0.012])
+        if tau <= self.t_carry:
+            s = smoothstep((tau - self.t_lift) / (self.t_carry - self.t_lift))
+            return self._centre_for_func(func_rest + s * (hover - func_rest), yaw), yaw
+        if tau <= self.t_touch:
+            s = smoothstep((tau - self.t_carry) / (self.t_touch - self.t_carry))
+            return self._centre_for_func(hover + s * (touch - hover), yaw), yaw
+        # Use: a small back-and-forth along the tool axis (cut, stir, scoop, pour alike).
+        w = 0.015 * np.sin(2 * np.pi * 2.5 * (tau - self.t_touch))
+        axis = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        return self._centre_for_func(touch + w * axis, yaw), yaw
+
+    def hand_pose(self, tau: float, pose: Pose) -> HandPose | None:
+        """The active hand: off-screen before t_enter, approaching the grasp point, then holding it."""
+        if tau < self.t_enter:
+            return None
+        centre, yaw = self.tool_pose(tau)
+        grasp = pose.project(self._point(centre, yaw, self.tool_sprite.grasp_px))[0]
+        start = self.entry + np.array([0.0, 3.0 * self.hand_scale])
+        s = smoothstep((tau - self.t_enter) / (self.t_grasp - self.t_enter))
+        palm = start + s * (grasp - start)
+        d = palm - self.entry
+        d = d / (np.linalg.norm(d) + 1e-9)
+        # Palm centre sits just short of the grasp point, so the hand covers the handle at t_grasp.
+        palm = palm - 0.3 * self.hand_scale * d
+        return HandPose(tuple(palm), tuple(d), self.hand_scale, tuple(self.entry), self.preset.arm_scale)
+
+    def second_hand_pose(self, tau: float) -> HandPose | None:
+        if not self.preset.second_hand:
+            return None
+        wob = 12.0 * np.array([np.sin(1.3 * tau + 1.0), np.cos(0.9 * tau)])
+        palm = self.second_hover + wob
+        d = palm - self.second_entry
+        d = d / (np.linalg.norm(d) + 1e-9)
+        return HandPose(tuple(palm), tuple(d), self.hand_scale * 0.95, tuple(self.second_entry),
+                        self.preset.arm_scale)
+
+    # ------------------------------------------------------------ rendering
+    def render(self, tau: float, frame_dt: float) -> tuple[np.ndarray, FrameTruth]:
+        pose = self.traj.pose(tau)
+        canvas = np.zeros((HEIGHT, WIDTH, 3), np.float32)
+        for plane, tex in self.planes:
+            composite(canvas, Layer(tex, np.full(tex.shape[:2], 255, np.uint8), plane.to_image(pose)))
+        d_boxes = []
+        for sprite, c0, yaw, vel in self.distractors:
+            H = sprite_plane(sprite, c0 + vel * min(tau, self.t_grasp), yaw, "d").to_image(pose)
+            composite(canvas, Layer(sprite.bgr, sprite.label, H))
+            b = box_of(warp_label(sprite.label, H))
+            if b is not None:
+                d_boxes.append(b)
+        target_mask = None
+        if self.target_sprite is not None:
+            H = sprite_plane(self.target_sprite, self.target_at(tau), 0.0, "target").to_image(pose)
+            composite(canvas, Layer(self.target_sprite.bgr, self.target_sprite.label, H))
+            target_mask = warp_label(self.target_sprite.label, H) > 0
+        centre, yaw = self.tool_pose(tau)
+        H_tool = sprite_plane(self.tool_sprite, centre, yaw, "tool").to_image(pose)
+        composite(canvas, Layer(self.tool_sprite.bgr, self.tool_sprite.label, H_tool))
+        tool_label = warp_label(self.tool_sprite.label, H_tool)
+
+        occluder = np.zeros((HEIGHT, WIDTH), np.uint8)
+        hand_box = second_box = None
+        hand = np.zeros_like(occluder)
+        for k, hp in enumerate((self.second_hand_pose(tau), self.hand_pose(tau, pose))):
+            if hp is None:
+                continue
+            hmask, amask = hand_masks(hp)
+            paint_skin(canvas, amask, tuple(int(c * 0.92) for c in self.skin), 1.0)
+            paint_skin(canvas, hmask, self.skin, 1.0)
+            occluder |= hmask | amask
+            b = box_of(hmask) if hmask.sum() >= 30 * 255 else None
+            if k == 0:
+                second_box = b
+            else:
+                hand, hand_box = hmask, b
+        gain = 1.0 + self.preset.light_drift * np.sin(2 * np.pi * 0.3 * tau + self.light_phase)
+        img = finish(canvas, gain, self._blur(tau, frame_dt))
+
+        tool = tool_label > 0
+        func = tool_label == FUNCTIONAL
+        # A part is "fully visible" only if it is uncovered and no part of it falls outside the image.
+        inside = self._inside(H_tool)
+        func_inside = self._inside(H_tool, FUNCTIONAL)
+        covered = occluder > 0
+        visible_label = np.where(covered, 0, tool_label).astype(np.uint8)
+        truth = FrameTruth(
+            hand_box=hand_box, second_hand_box=second_box, tool_box=box_of(tool),
+            target_box=box_of(target_mask) if target_mask is not None else None,
+            distractor_boxes=d_boxes, held=tau > self.t_grasp,
+            touching=bool((tool & (hand > 0)).any()),
+            tool_fully_visible=inside and not (tool & covered).any(),
+            hand_clear=not (tool & (cv2.dilate(hand, np.ones((5, 5), np.uint8)) > 0)).any(),
+            func_visible=func_inside and func.any() and not (func & covered).any(),
+            func_on_target=target_mask is not None and bool((visible_label == FUNCTIONAL)[target_mask].any()),
+            tool_label=visible_label)
+        return img, truth
+
+    def _inside(self, H: np.ndarray, label: int | None = None) -> bool:
+        lab = self.tool_sprite.label
+        ys, xs = np.nonzero(lab > 0 if label is None else lab == label)
+        pts = np.stack([xs, ys], 1).astype(np.float64)
+        p = cv2.perspectiveTransform(pts[None], H)[0]
+        return bool((p[:, 0] >= 0).all() and (p[:, 0] <= WIDTH - 1).all() and (p[:, 1] >= 0).all()
+                    and (p[:, 1] <= HEIGHT - 1).all())
+
+    def _blur(self, tau: float, dt: float) -> tuple[float, float]:
+        """Motion blur vector: image motion of the image centre's table point over one frame, scaled."""
+        p = self.preset
+        if p.blur_per_px <= 0:
+            return (0.0, 0.0)
+        H0 = self.plane("table").to_image(self.traj.pose(tau - dt / 2))
+        H1 = self.plane("table").to_image(self.traj.pose(tau + dt / 2))
+        c = np.array([[[(WIDTH - 1) / 2, (HEIGHT - 1) / 2]]])
+        m = cv2.perspectiveTransform(cv2.perspectiveTransform(c, np.linalg.inv(H0)), H1)[0, 0] - c[0, 0]
+        length = float(np.hypot(*m))
+        scale = max(p.blur_per_px * length, p.blur_min_px) / max(length, 1e-6)
+        return (float(m[0] * scale), float(m[1] * scale)) if length > 1e-6 else (p.blur_min_px, 0.0)
+
+
+def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_tool_use: bool) -> Segment:
+    """Sample a scene (planes, textures, objects, hand) and the timing of one interaction."""
+    par = preset.parallax
+    traj = Trajectory.sample(rng, preset.cam_translation_m, preset.cam_rotation_deg)
+    far = WALL_Y if par > 0 else 1.7
+    tw, th = int(1.6 / TABLE_M_PER_PX), int((far + 0.4) / TABLE_M_PER_PX)
+    table = horizontal_plane("table", -0.8, far, 0.0, TABLE_M_PER_PX)
+    table_tex = table_texture(rng, tw, th)
+    yaw = float(np.radians(rng.uniform(60, 150)))
+    tool_sprite = make_tool(tool, rng)
+    tool_rest = np.array([rng.uniform(-0.12, 0.06), rng.uniform(0.02, 0.16), 0.0])
+    planes: list[tuple[Plane, np.ndarray]] = []
+    if par > 0:
+        wall = Plane("wall", np.array([-0.8, WALL_Y, 0.8]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.004)
+        planes.append((wall, wall_texture(rng, 400, 200)))
+    planes.append((table, table_tex))
+    # Raised chopping board (height scales with the parallax knob), to the left or right of the tool.
+    side = -1.0 if tool_rest[0] > -0.03 else 1.0
+    board_c = np.array([tool_rest[0] + side * rng.uniform(0.2, 0.26), rng.uniform(0.15, 0.28), 0.03 * par])
+    board = horizontal_plane("board", board_c[0] - 0.13, board_c[1] + 0.09, board_c[2], 0.002)
+    planes.append((board, board_texture(rng, 130, 90)))
+
+    verb, _, tnoun, _, on_board = TOOL_USE[tool]
+    target_sprite = target_centre = None
+    target_slide = np.zeros(3)
+    if with_tool_use:
+        target_sprite = make_object(tnoun, rng)
+        target_centre = board_c.copy() if on_board else np.array(
+            [board_c[0], board_c[1] - 0.16, 0.0])
+        ang = rng.uniform(0, 2 * np.pi)
+        target_slide = preset.target_slide_mps * np.array([np.cos(ang), np.sin(ang), 0.0])
+    if preset.table_marker:
+        u = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        end = tool_rest + (tool_sprite.size[0] / 2 * SPRITE_M_PER_PX + MARKER_OFFSET_M) * u
+        uv = ((end[0] - table.origin[0]) / TABLE_M_PER_PX, (table.origin[1] - end[1]) / TABLE_M_PER_PX)
+        cv2.circle(table_tex, (int(round(uv[0])), int(round(uv[1]))), 5, (0, 0, 255), -1)
+
+    distractors = []
+    avoid = [(tool_rest, 0.15), (board_c, 0.17)] + ([(target_centre, 0.1)] if target_centre is not None else [])
+    for k in range(preset.distractors):
+        sprite = make_object(DISTRACTORS[int(rng.integers(len(DISTRACTORS)))], rng)
+        for _ in range(30):  # rejection sampling of a free spot
+            c = np.array([rng.uniform(-0.45, 0.45), rng.uniform(-0.05, 0.45), 0.0])
+            if all(np.linalg.norm(c[:2] - a[:2]) > r for a, r in avoid):
+                break
+        avoid.append((c, 0.09))
+        vel = np.zeros(3)
+        if k == 0 and preset.slide_speed_mps > 0:
+            ang = rng.uniform(0, 2 * np.pi)
+            vel = preset.slide_speed_mps * np.array([np.cos(ang), np.sin(ang), 0.0])
+        distractors.append((sprite, c, float(rng.uniform(0, np.pi)), vel))
+
+    t_enter = GAP_S
+    t_grasp = t_enter + rng.uniform(1.0, 1.3)
+    t_lift = t_grasp + 0.12
+    t_carry = t_lift + rng.uniform(0.7, 0.9) if with_tool_use else t_lift
+    t_touch = t_carry + 0.45 if with_tool_use else t_lift
+    t_end = t_touch + 0.6 if with_tool_use else t_lift + 0.7
+    skin = (int(rng.integers(90, 140)), int(rng.integers(130, 170)), int(rng.integers(180, 225)))
+    return Segment(
+        preset=preset, tool=tool, with_tool_use=with_tool_use, traj=traj, planes=planes,
+        tool_sprite=tool_sprite, tool_rest=tool_rest, tool_yaw=yaw, target_sprite=target_sprite,
+        target_centre=target_centre, target_slide=target_slide, distractors=distractors, skin=skin,
+        hand_scale=float(rng.uniform(13, 16)), entry=np.array([rng.uniform(0.62, 0.85) * WIDTH, HEIGHT + 30.0]),
+        second_entry=np.array([rng.uniform(0.0, 0.2) * WIDTH, HEIGHT + 30.0]),
+        second_hover=np.array([rng.uniform(0.15, 0.35) * WIDTH, rng.uniform(0.6, 0.8) * HEIGHT]),
+        light_phase=float(rng.uniform(0, 2 * np.pi)), t_enter=t_enter, t_grasp=t_grasp, t_lift=t_lift,
+        t_carry=t_carry, t_touch=t_touch, t_end=t_end)

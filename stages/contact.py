@@ -1,0 +1,63 @@
+"""contact: the contact frame of a take, the active hand, its mask and the contact points.
+
+The contact frame is the first frame from the narration start (minus a tolerance) where the
+active hand is in portable/stationary contact and overlaps its object's box; the active hand is
+the one with the most contact votes in the window (portable counts more than stationary).
+"""
+
+from __future__ import annotations
+
+from egomine.engine.outcome import Outcome, ok, skip
+from egomine.geometry.masks import mask_to_png
+from egomine.mining import dets
+from egomine.mining.contact import contact_points
+from egomine.types import box_intersection
+
+NAME = "contact"
+VERSION = 1
+INPUTS = ("detect",)
+BACKENDS = ("segment",)
+PARAMS = {
+    "tolerance_s": 0.5,  # contact may start this many seconds before the narration's start
+    "portable_weight": 2.0,
+    "stationary_weight": 1.0,
+    "overlap_margin_px": 4.0,  # the hand∩object box grows by this before contour points are kept
+    "n_sample": 20,  # farthest-point samples on the contour (seed)
+    "n_keep": 5,  # of which the nearest to the overlap centre are kept (seed)
+    "min_contour_points": 3,
+}
+
+
+def run(ctx) -> Outcome:
+    p = ctx.params
+    det = ctx.inputs["detect"].data
+    frames = dets.load_window(det, "take")
+    start = ctx.item.data["take"]["start_frame"]
+    first = start - round(p.tolerance_s * det["frame_rate"])
+    search = [frames[f] for f in sorted(frames) if f >= first]
+    side, votes = dets.vote_active_side(search, p.portable_weight, p.stationary_weight)
+    if side is None:
+        return skip("no_contact_state", frames_searched=len(search), **votes)
+    for d in search:
+        hand = dets.hand_of(d, side)
+        if not dets.in_contact(hand):
+            continue
+        obj = dets.contact_object(hand, d.objects)
+        if obj is not None:
+            break
+    else:
+        return skip("no_contact_frame", frames_searched=len(search), side=int(side), **votes)
+    image = ctx.dataset.frames(ctx.item.data["video_id"]).read(d.frame)
+    seg = ctx.backend("segment")
+    seg.set_image(image)
+    hand_seg = seg.predict(box=hand.box, multimask=True)
+    overlap = dets.expand_box(box_intersection(hand.box, obj.box), p.overlap_margin_px, det["size"])
+    points, path, numbers = contact_points(hand_seg.mask, overlap, n_sample=p.n_sample, n_keep=p.n_keep,
+                                           min_points=p.min_contour_points)
+    data = {
+        "contact_frame": d.frame, "side": int(side), "hand_box": hand.box, "hand_state": int(hand.state),
+        "object_box": obj.box, "object_score": obj.score, "overlap_box": overlap,
+        "contact_points": points, "points_path": path, "hand_mask_score": hand_seg.score,
+    }
+    return ok(data, {"hand_mask": mask_to_png(hand_seg.mask)}, frame_offset=d.frame - start,
+              hand_mask_area=int(hand_seg.mask.sum()), points=len(points), **numbers, **votes)

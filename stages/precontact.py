@@ -1,0 +1,121 @@
+"""precontact: the last clean view of the object before contact, the homography contact→pre-contact,
+and the contact points projected into it and snapped into the object.
+
+Walks back from the contact frame to frames where the active hand is not in contact and an
+object box of similar area is free of hands; the homography from features outside hands, near
+the object, must pass the limits, carry the contact box onto the candidate box, and agree with
+the chain of consecutive-frame estimates. Every rejection is counted in the numbers.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from egomine.engine.outcome import Outcome, ok, skip
+from egomine.geometry.features import default_method
+from egomine.geometry.homography import HomographyLimits, chain_homography, project_points
+from egomine.geometry.masks import mask_to_png
+from egomine.geometry.sampling import snap_into_mask
+from egomine.mining import dets
+from egomine.mining.precontact import (
+    HomographyConfig,
+    box_match_iou,
+    candidate_frames,
+    chain_disagreement_px,
+    masked_homography,
+)
+
+NAME = "precontact"
+VERSION = 1
+INPUTS = ("detect", "contact")
+BACKENDS = ("segment",)
+PARAMS = {
+    "max_back_s": 2.0,  # how far before contact to look, seconds
+    "max_area_ratio": 1.6,  # candidate box area within [1/r, r] of the contact box
+    "max_hand_overlap": 0.05,  # fraction of the candidate box a hand may cover
+    "max_candidates": 6,  # candidates tried, nearest first
+    "features": default_method(),  # surf when the installed OpenCV has it, else sift; or orb
+    "ratio": 0.75,
+    "estimator": "magsac",  # ransac | magsac | pycolmap
+    "threshold_px": 3.0,
+    "region_scale": 3.0,  # features come from the object box scaled by this, minus hands
+    "hand_margin_px": 6.0,
+    "min_inliers": 15,
+    "min_inlier_ratio": 0.25,
+    "max_reproj_px": 3.0,
+    "max_scale_change": 2.0,
+    "min_box_iou": 0.5,  # contact box carried by H must meet the candidate box
+    "chain_max_frames": 40,  # cross-check against consecutive estimates up to this gap
+    "max_chain_disagreement_px": 4.0,
+    "snap_erode_px": 2,
+}
+
+
+def _config(p) -> HomographyConfig:
+    limits = HomographyLimits(min_inliers=p.min_inliers, min_inlier_ratio=p.min_inlier_ratio,
+                              max_reproj_px=p.max_reproj_px, max_scale_change=p.max_scale_change)
+    return HomographyConfig(p.features, p.ratio, p.estimator, p.threshold_px, p.region_scale,
+                            p.hand_margin_px, limits)
+
+
+def run(ctx) -> Outcome:
+    p = ctx.params
+    det, con = ctx.inputs["detect"].data, ctx.inputs["contact"].data
+    frames = dets.load_window(det, "take")
+    cf, box_c = con["contact_frame"], tuple(con["object_box"])
+    cands = candidate_frames(frames, cf, con["side"], box_c, max_back=round(p.max_back_s * det["frame_rate"]),
+                             max_area_ratio=p.max_area_ratio, max_hand_overlap=p.max_hand_overlap)
+    if not cands:
+        return skip("object_never_visible", contact_frame=cf, frames_searched=round(p.max_back_s * det["frame_rate"]))
+    source = ctx.dataset.frames(ctx.item.data["video_id"])
+    cfg = _config(p)
+    img_c = source.read(cf)
+    hands_c = [h.box for h in frames[cf].hands]
+    rejected: Counter = Counter()
+    last: dict = {}
+    for f, box_p in cands[: p.max_candidates]:
+        img_p = source.read(f)
+        est, reason, numbers, pa, pb = masked_homography(img_c, img_p, box_c, box_p, hands_c,
+                                                         [h.box for h in frames[f].hands], cfg, ctx.seed)
+        last = {"candidate_frame": f, **numbers}
+        if reason is None:
+            iou = box_match_iou(est.H, box_c, box_p)
+            last["box_match_iou"] = iou
+            if iou < p.min_box_iou:
+                reason = "object_moved"
+        if reason is None and cf - f <= p.chain_max_frames:
+            chain = [source.read(g) for g in range(cf, f - 1, -1)]
+            masks = [dets.feature_mask(im.shape[:2], [h.box for h in frames[g].hands] if g in frames else [],
+                                       p.hand_margin_px) for g, im in zip(range(cf, f - 1, -1), chain, strict=True)]
+            H_chain, _ = chain_homography(chain, masks, method=p.features, ratio=p.ratio, estimator=p.estimator,
+                                          threshold_px=p.threshold_px, seed=ctx.seed)
+            last["chain_disagreement_px"] = chain_disagreement_px(est.H, H_chain, box_c)
+            if last["chain_disagreement_px"] > p.max_chain_disagreement_px:
+                reason = "chain_disagreement"
+        if reason is None:
+            break
+        rejected[reason] += 1
+    else:
+        # The reason of the nearest candidate is the one a reviewer wants to see first.
+        return skip("homography_rejected", candidates=len(cands), tried=sum(rejected.values()),
+                    **{f"rejected_{k}": v for k, v in rejected.items()}, **last)
+    grasp = project_points(est.H, np.asarray(con["contact_points"], np.float64))
+    seg = ctx.backend("segment")
+    seg.set_image(img_p)
+    obj = seg.predict(box=box_p, multimask=True)
+    if not obj.mask.any():
+        return skip("empty_object_mask", precontact_frame=f)
+    snapped, moved = snap_into_mask(grasp, obj.mask, p.snap_erode_px)
+    data = {
+        "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": est.H, "object_box": box_p,
+        "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,
+        "matches_contact": pa[est.inliers] if len(pa) else [], "matches_pre": pb[est.inliers] if len(pb) else [],
+        "object_mask_score": obj.score,
+    }
+    return ok(data, {"object_mask": mask_to_png(obj.mask)}, frames_back=cf - f, candidates=len(cands),
+              n_matches=est.n_matches, n_inliers=est.n_inliers, inlier_ratio=est.inlier_ratio,
+              reproj_error_px=est.reproj_error_px, points_snapped=int(np.sum(moved)),
+              object_mask_area=int(obj.mask.sum()), **{f"rejected_{k}": v for k, v in rejected.items()},
+              **{k: v for k, v in last.items() if k not in ("candidate_frame",)})

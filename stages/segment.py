@@ -1,0 +1,34 @@
+"""segment: graspable mask (grasp points positive, functional negative) and functional mask (reversed),
+prompted on the take pre-contact frame, embedded once and prompted twice."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from egomine.engine.outcome import Outcome, ok, skip
+from egomine.geometry.masks import mask_to_png
+from egomine.mining.parts import disjoint, prompt_points
+
+NAME = "segment"
+VERSION = 1
+INPUTS = ("precontact", "correspond")
+BACKENDS = ("segment",)
+PARAMS = {"min_part_area_px": 20}
+
+
+def run(ctx) -> Outcome:
+    pre, cor = ctx.inputs["precontact"].data, ctx.inputs["correspond"].data
+    grasp = np.asarray(pre["grasp_points"], np.float64).reshape(-1, 2)
+    func = np.asarray([cor["point"]], np.float64)
+    box = tuple(pre["object_box"])
+    seg = ctx.backend("segment")
+    seg.set_image(ctx.dataset.frames(ctx.item.data["video_id"]).read(pre["precontact_frame"]))
+    g = seg.predict(*prompt_points(grasp, func), box=box, multimask=True)
+    f = seg.predict(*prompt_points(func, grasp), box=box, multimask=True)
+    gm, fm = disjoint(g.mask, f.mask, grasp, func)
+    areas = {"graspable_area": int(gm.sum()), "functional_area": int(fm.sum())}
+    if min(areas.values()) < ctx.params.min_part_area_px:
+        return skip("empty_mask", **areas, min_part_area_px=ctx.params.min_part_area_px)
+    return ok({"graspable_score": g.score, "functional_score": f.score, "box": box},
+              {"graspable": mask_to_png(gm), "functional": mask_to_png(fm)},
+              graspable_score=g.score, functional_score=f.score, **areas)

@@ -1,0 +1,96 @@
+"""shard: the object crop, its label map (0 background, 1 grasp, 2 the tool's functional affordance)
+and metadata for one item; ``finalize`` packs a run's samples into content-addressed MCAP shards
+with one index file per manifest."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from egomine.engine.outcome import Outcome, ok
+from egomine.geometry.masks import png_to_mask
+from egomine.mining.dets import expand_box
+from egomine.quality import factors, quality
+from egomine.shards.index import write_indexed_shards
+from egomine.shards.sample import Sample, encode_jpeg, encode_png, make_label_map
+
+NAME = "shard"
+VERSION = 1
+INPUTS = ("contact", "precontact", "functional", "correspond", "segment")
+PARAMS = {
+    "crop_margin": 0.15,  # the crop is the object box grown by this fraction of its size
+    "jpeg_quality": 95,
+    "samples_per_shard": 256,
+}
+
+log = logging.getLogger(__name__)
+
+
+def _crop_box(box, margin: float, size) -> tuple[int, int, int, int]:
+    m = margin * max(box[2] - box[0], box[3] - box[1])
+    x1, y1, x2, y2 = expand_box(box, m, size)
+    return int(np.floor(x1)), int(np.floor(y1)), int(np.ceil(x2)) + 1, int(np.ceil(y2)) + 1
+
+
+def run(ctx) -> Outcome:
+    p = ctx.params
+    inp = ctx.inputs
+    con, pre, fun, cor, seg = (inp[n].data for n in ("contact", "precontact", "functional", "correspond", "segment"))
+    frames = ctx.dataset.frames(ctx.item.data["video_id"])
+    image = frames.read(pre["precontact_frame"])
+    h, w = image.shape[:2]
+    x1, y1, x2, y2 = _crop_box(pre["object_box"], p.crop_margin, (w, h))
+    masks = [png_to_mask(inp["segment"].blob(n))[y1:y2, x1:x2] for n in ("graspable", "functional")]
+    label = make_label_map(masks[0].shape, masks)
+    contact_img = frames.read(con["contact_frame"])
+    u = (min(con["hand_box"][0], con["object_box"][0]), min(con["hand_box"][1], con["object_box"][1]),
+         max(con["hand_box"][2], con["object_box"][2]), max(con["hand_box"][3], con["object_box"][3]))
+    cx1, cy1, cx2, cy2 = _crop_box(u, p.crop_margin, (w, h))
+    f = factors(inp["precontact"].record.numbers, inp["segment"].record.numbers, cor, inp["contact"].record.numbers)
+    offset = np.array([x1, y1], np.float64)
+    grasp = np.asarray(pre["grasp_points"], np.float64)
+    func = np.asarray([cor["point"]], np.float64)
+    item = ctx.item.data
+    meta = {
+        "sample_id": ctx.item.id, "noun": item["tool"], "affordances": ["grasp", item["affordance"]],
+        "video_id": item["video_id"], "narrations": {"take": item["take"]["narration_id"],
+                                                     "use": item["use"]["narration_id"] if item["use"] else None},
+        "frames": {"contact": con["contact_frame"], "precontact": pre["precontact_frame"],
+                   "functional_source": fun["frame"], "functional_path": fun["path"]},
+        "points": {"grasp": grasp - offset, "functional": func - offset,
+                   "grasp_source": grasp, "functional_source": func},
+        "boxes": {"object": pre["object_box"], "contact_object": con["object_box"], "hand": con["hand_box"]},
+        "crop_box": [x1, y1, x2, y2], "contact_crop_box": [cx1, cy1, cx2, cy2],
+        "quality": quality(f), "scores": f,
+        "stage_keys": {n: inp[n].record.key for n in INPUTS} | {"shard": ctx.key},
+    }
+    blobs = {"image_jpeg": encode_jpeg(image[y1:y2, x1:x2], p.jpeg_quality), "label_png": encode_png(label),
+             "contact_jpeg": encode_jpeg(contact_img[cy1:cy2, cx1:cx2], p.jpeg_quality)}
+    return ok(meta, blobs, quality=meta["quality"], crop_w=x2 - x1, crop_h=y2 - y1)
+
+
+def shard_dir(run_ctx):
+    return run_ctx.store.root / "shards"
+
+
+def index_path(run_ctx):
+    return shard_dir(run_ctx) / f"index-{run_ctx.manifest.name}.json"
+
+
+def finalize(run_ctx, records) -> None:
+    """Pack every ok sample of this run, in item order, into shards and write the run's index."""
+    from egomine.engine.context import StageResult
+
+    def samples():
+        for item, rec in sorted(records, key=lambda ir: ir[0].id):
+            if rec is None or rec.status != "ok":
+                continue
+            r = StageResult(run_ctx.store, rec)
+            yield Sample(item.id, r.data, r.blob("image_jpeg"), r.blob("label_png"),
+                         attachments={"contact_jpeg": r.blob("contact_jpeg")})
+
+    params = run_ctx.params(NAME)
+    index = write_indexed_shards(samples(), shard_dir(run_ctx), samples_per_shard=params.samples_per_shard,
+                                 index_name=index_path(run_ctx).name)
+    log.info("wrote %d samples to %s", len(index), index_path(run_ctx))
