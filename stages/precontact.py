@@ -114,8 +114,9 @@ def run(ctx) -> Outcome:
         "matches_contact": pa[est.inliers] if len(pa) else [], "matches_pre": pb[est.inliers] if len(pb) else [],
         "object_mask_score": obj.score,
     }
-    return ok(data, {"object_mask": mask_to_png(obj.mask)}, frames_back=cf - f, candidates=len(cands),
-              n_matches=est.n_matches, n_inliers=est.n_inliers, inlier_ratio=est.inlier_ratio,
-              reproj_error_px=est.reproj_error_px, points_snapped=int(np.sum(moved)),
-              object_mask_area=int(obj.mask.sum()), **{f"rejected_{k}": v for k, v in rejected.items()},
-              **{k: v for k, v in last.items() if k not in ("candidate_frame",)})
+    numbers = {k: v for k, v in last.items() if k != "candidate_frame"}
+    numbers.update(frames_back=cf - f, candidates=len(cands), n_matches=est.n_matches, n_inliers=est.n_inliers,
+                   inlier_ratio=est.inlier_ratio, reproj_error_px=est.reproj_error_px,
+                   points_snapped=int(np.sum(moved)), object_mask_area=int(obj.mask.sum()),
+                   **{f"rejected_{k}": v for k, v in rejected.items()})
+    return ok(data, {"object_mask": mask_to_png(obj.mask)}, **numbers)

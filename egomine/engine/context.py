@@ -140,7 +140,7 @@ class StageContext:
     def seed(self) -> int:
         """A seed from the item id and stage: the same on every executor and worker count."""
         item = self.item.id if self.item else DATASET_ITEM
-        return int.from_bytes(hashlib.sha256(f"{self.spec.name}/{item}".encode()).digest()[:4], "little")
+        return int.from_bytes(hashlib.sha256(f"{self.spec.name}/{item}".encode()).digest()[:4], "little") & 0x7FFFFFFF
 
     @property
     def log(self) -> logging.Logger:

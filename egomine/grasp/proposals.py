@@ -107,7 +107,8 @@ def _knn_grid(points: np.ndarray, k: int, chunk: int = 4096) -> np.ndarray:
     codes = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
     order = np.argsort(codes, kind="stable")
     uniq, start, counts = np.unique(codes[order], return_index=True, return_counts=True)
-    m = int(min(counts.max(), 4 * k))
+    # Cap members per cell (a few dense cells would otherwise blow up every candidate list).
+    m = int(max(1, min(np.ceil(np.percentile(counts, 95)), 2 * k)))
     members = np.full((len(uniq), m), -1, dtype=np.int64)
     cell_of = np.repeat(np.arange(len(uniq)), counts)
     rank = np.arange(n) - start[cell_of]
@@ -213,13 +214,54 @@ class _Scene:
         return res.reshape(shape)
 
 
-def _walls(pts: np.ndarray, plane: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points extruded from ``pts`` down to the plane every ``step``; returns points and source index."""
-    h = pts @ plane[:3] + plane[3]
-    n_steps = np.clip(np.floor(h / step).astype(np.int64), 0, 200)
-    src = np.repeat(np.arange(len(pts)), n_steps)
-    t = (np.arange(len(src)) - np.repeat(np.cumsum(n_steps) - n_steps, n_steps) + 1) * step
-    return pts[src] - t[:, None] * plane[None, :3], src
+class _Heightmap:
+    """The object as a solid column over its footprint on the support plane (2.5D extrusion)."""
+
+    def __init__(self, plane: np.ndarray, pts: np.ndarray, flags: np.ndarray, cell: float):
+        n = plane[:3]
+        e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        self.basis = np.stack([e1, np.cross(n, e1), n], axis=1)  # plane coords (a, b, height)
+        self.origin = -plane[3] * n
+        self.cell = cell
+        abh = (pts - self.origin) @ self.basis
+        self.lo = abh[:, :2].min(0) - 2 * cell
+        ij = np.floor((abh[:, :2] - self.lo) / cell).astype(np.int64)
+        shape = tuple(ij.max(0) + 3)
+        top = np.zeros(shape, np.float32)
+        np.maximum.at(top, (ij[:, 0], ij[:, 1]), abh[:, 2].astype(np.float32))
+        fl = np.zeros(shape + (2,), np.uint8)
+        np.maximum.at(fl, (ij[:, 0], ij[:, 1]), flags.astype(np.uint8))
+        # Close the gaps between projected pixels (a pixel can cover more than one cell).
+        k = np.ones((3, 3), np.uint8)
+        occ = cv2.morphologyEx((top > 0).astype(np.uint8), cv2.MORPH_CLOSE, k).astype(bool)
+        self.top = np.where(occ, np.where(top > 0, top, cv2.dilate(top, k)), 0.0)
+        fl_fill = np.stack([cv2.dilate(fl[..., c], k) for c in (0, 1)], -1)
+        self.flags = np.where((fl.sum(-1, keepdims=True) > 0), fl, fl_fill).astype(bool) & occ[..., None]
+        self.occ = occ & (self.top > 0)
+
+    def height(self, q: np.ndarray) -> np.ndarray:
+        return (q - self.origin) @ self.basis[:, 2]
+
+    def inside(self, q: np.ndarray, tol: float = 0.001) -> np.ndarray:
+        """True where q (..., 3) is above the plane and below the column top of its footprint cell."""
+        abh = (q - self.origin) @ self.basis
+        ij = np.floor((abh[..., :2] - self.lo) / self.cell).astype(np.int64)
+        ok = (ij >= 0).all(-1) & (ij[..., 0] < self.top.shape[0]) & (ij[..., 1] < self.top.shape[1])
+        i, j = np.where(ok, ij[..., 0], 0), np.where(ok, ij[..., 1], 0)
+        return ok & self.occ[i, j] & (abh[..., 2] > tol) & (abh[..., 2] <= self.top[i, j] + tol)
+
+    def walls(self) -> tuple[np.ndarray, np.ndarray]:
+        """Points on the footprint's outline from the plane up to the column top, and their flags."""
+        edge = self.occ & ~cv2.erode(self.occ.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        i, j = np.nonzero(edge)
+        h = self.top[i, j]
+        n_steps = np.clip(np.floor(h / self.cell).astype(np.int64), 0, 500)
+        src = np.repeat(np.arange(len(i)), n_steps)
+        z = (np.arange(len(src)) - np.repeat(np.cumsum(n_steps) - n_steps, n_steps) + 0.5) * self.cell
+        ab = (np.stack([i[src], j[src]], 1) + 0.5) * self.cell + self.lo
+        pts = self.origin + np.column_stack([ab, z]) @ self.basis.T
+        return pts, self.flags[i[src], j[src]]
 
 
 def _box_dist(local: np.ndarray, boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
@@ -230,7 +272,7 @@ def _box_dist(local: np.ndarray, boxes: list[tuple[np.ndarray, np.ndarray]]) -> 
     return np.sqrt((gap * gap).sum(-1)).min(0)
 
 
-def _gripper_boxes(g: Gripper, width: float, sweep: float = 0.1) -> list[tuple[np.ndarray, np.ndarray]]:
+def _gripper_boxes(g: Gripper, width: float, sweep: float = 0.06) -> list[tuple[np.ndarray, np.ndarray]]:
     """Finger and palm boxes in the grasp frame, swept ``sweep`` back along the approach."""
     half_open = min(width / 2 + g.open_margin_m, g.max_opening_m / 2)
     tip = g.tip_margin_m
@@ -298,17 +340,15 @@ def propose_grasps(
     scene_pts, _ = _backproject_px(depth, K, valid & ~obj)
     sub = scene_pts[rng.choice(len(scene_pts), size=min(len(scene_pts), 3000), replace=False)]
     plane = _fit_plane(sub, rng)
-    scene = _Scene(np.where(valid, depth, 0.0), K, obj, plane)
-
     pts, px = _backproject_px(depth, K, obj)
     flags = np.stack([region[px[:, 1], px[:, 0]], avoid[px[:, 1], px[:, 0]]], axis=1)
     n_wall = 0
+    scene: _Scene | _Heightmap = _Scene(np.where(valid, depth, 0.0), K, obj, plane)
     if plane is not None:
-        edge = obj & ~cv2.erode(obj.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-        on_edge = edge[px[:, 1], px[:, 0]]
-        wall, src = _walls(pts[on_edge], plane, voxel_m)
+        scene = _Heightmap(plane, pts, flags, voxel_m)
+        wall, wall_flags = scene.walls()
         pts = np.concatenate([pts, wall])
-        flags = np.concatenate([flags, flags[on_edge][src]])
+        flags = np.concatenate([flags, wall_flags])
         n_wall = len(wall)
     # Surface and wall normals are estimated apart so the crease between them (where side
     # contacts are) does not blur into a diagonal normal.
@@ -359,6 +399,8 @@ def propose_grasps(
     count.update(sampled=len(sel), no_exit=int((~has_exit).sum()), no_opposite=0, outside_region=0)
     count.update(width=0, friction=0, collision=0, accepted=0)
     for i in np.nonzero(has_exit)[0]:
+        if count["accepted"] >= 3 * max_grasps:  # samples are in random order: enough to rank
+            break
         d = np.linalg.norm(pts - guess[i], axis=1)
         j = int(d.argmin())
         if d[j] > 2.5 * voxel_m:
@@ -425,6 +467,8 @@ def _best_approach(
         z = _rotate(z0, axis, float(ang))
         R = np.stack([axis, np.cross(z, axis), z], axis=1)
         local = (near - centre) @ R
+        # Only a slab around the fingers' plane can reach the boxes; test just that.
+        local = local[np.abs(local[:, 1]) < 2 * g.finger_width_m + 0.01]
         dist = _box_dist(local, boxes) if len(local) else np.array([1.0])
         if (dist < 1e-3).any():
             continue
@@ -440,6 +484,7 @@ def _best_approach(
                 continue
         if len(near_avoid):
             la = (near_avoid - centre) @ R
+            la = la[np.abs(la[:, 1]) < 2 * g.finger_width_m + 0.02]
             if (_box_dist(la, boxes) < 0.01).any():
                 continue
         return centre, R, float(min(1.0, dist.min() / 0.01)), float(max(0.0, z @ prefer))

@@ -56,14 +56,24 @@ class DetectionSource(Protocol):
 class JsonlDetections:
     """Detections from a JSON-lines file, rescaled to a frame source's size and thresholded."""
 
-    def __init__(self, path: Path, given_size: tuple[int, int], target_size: tuple[int, int],
-                 hand_threshold: float, object_threshold: float):
+    def __init__(
+        self,
+        path: Path,
+        given_size: tuple[int, int],
+        target_size: tuple[int, int],
+        hand_threshold: float,
+        object_threshold: float,
+    ):
         self.path = Path(path)
         raw = read_detections_jsonl(self.path, *given_size, target_size=target_size)
         self._frames = {
-            k: FrameDetections(k, tuple(h for h in d.hands if h.score >= hand_threshold),
-                               tuple(o for o in d.objects if o.score >= object_threshold))
-            for k, d in raw.items()}
+            k: FrameDetections(
+                k,
+                tuple(h for h in d.hands if h.score >= hand_threshold),
+                tuple(o for o in d.objects if o.score >= object_threshold),
+            )
+            for k, d in raw.items()
+        }
 
     def __len__(self) -> int:
         return max(self._frames, default=0)
@@ -94,6 +104,7 @@ class Dataset:
         self._frames: dict[str, FrameSource] = {}
         self._detections: dict[str, DetectionSource] = {}
         self._video_info: dict[str, VideoInfo] | None = None
+        self._folder_stats: dict[str, tuple[int, int]] = {}
 
     # ------------------------------------------------------------ annotations
 
@@ -117,8 +128,13 @@ class Dataset:
             for n in part.rows:
                 if n.narration_id in seen:
                     path, _, line = n.source.rpartition(":")
-                    table.problems.append(InputProblem(path, int(line) if line.isdigit() else None,
-                                                       f"duplicate narration_id {n.narration_id}"))
+                    table.problems.append(
+                        InputProblem(
+                            path,
+                            int(line) if line.isdigit() else None,
+                            f"duplicate narration_id {n.narration_id}",
+                        )
+                    )
                     continue
                 seen.add(n.narration_id)
                 table.rows.append(n)
@@ -127,7 +143,9 @@ class Dataset:
     def narrations(self) -> NarrationTable:
         """All narration files, read once and cached (never rescanned per video)."""
         if self._narrations is None:
-            self._narrations = self._merge([self._read_narration_file(i) for i in range(len(self.config.narrations))])
+            self._narrations = self._merge(
+                [self._read_narration_file(i) for i in range(len(self.config.narrations))]
+            )
         return self._narrations
 
     def _class_table(self, field: str) -> ClassTable | None:
@@ -168,8 +186,9 @@ class Dataset:
     def frames(self, video_id: str) -> FrameSource:
         """The video's frame source, opened on first use and cached."""
         if video_id not in self._frames:
-            self._frames[video_id] = open_frame_source(self.root, self.participant_of(video_id), video_id,
-                                                       prefer=self.config.frames)
+            self._frames[video_id] = open_frame_source(
+                self.root, self.participant_of(video_id), video_id, prefer=self.config.frames
+            )
         return self._frames[video_id]
 
     def detection_path(self, video_id: str) -> Path:
@@ -177,8 +196,9 @@ class Dataset:
             raise ManifestError("detections", "no detections folder configured")
         validate_id(video_id, "video_id")
         if self.config.format == "epic100":
-            return self._path(f"{self.config.detections}/{self.participant_of(video_id)}/{video_id}.pkl",
-                              "detections")
+            return self._path(
+                f"{self.config.detections}/{self.participant_of(video_id)}/{video_id}.pkl", "detections"
+            )
         return self._path(f"{self.config.detections}/{video_id}.jsonl", "detections")
 
     def detections(self, video_id: str) -> DetectionSource:
@@ -198,18 +218,32 @@ class Dataset:
         return self._detections[video_id]
 
     def fingerprint(self, video_id: str) -> dict:
-        """A small stable dict naming a video's inputs (content hash of detections, frames by name and size)."""
+        """A small stable dict naming a video's inputs, for cache keys.
+
+        Detections by content hash; frames by relative path, kind, count and bytes (no mtimes, so the
+        key is the same on another machine with the same data).
+        """
         frames = self.frames(video_id)
         if isinstance(frames, RgbFramesFolder):
-            folder = frames.folder
-            entries = [e for e in os.scandir(folder) if e.name.endswith(".jpg")]
-            fr = {"kind": "rgb_frames", "path": folder.relative_to(self.root).as_posix(), "count": len(entries),
-                  "bytes": sum(e.stat().st_size for e in entries)}
+            if video_id not in self._folder_stats:  # one scan per video and process (EPIC: ~1e5 files)
+                entries = [e for e in os.scandir(frames.folder) if e.name.endswith(".jpg")]
+                self._folder_stats[video_id] = (len(entries), sum(e.stat().st_size for e in entries))
+            count, size = self._folder_stats[video_id]
+            fr = {
+                "kind": "rgb_frames",
+                "path": frames.folder.relative_to(self.root).as_posix(),
+                "count": count,
+                "bytes": size,
+            }
         else:
             path = frames.path if isinstance(frames, RgbFramesTar | VideoFile) else None
             kind = "rgb_frames_tar" if isinstance(frames, RgbFramesTar) else "video"
-            fr = {"kind": kind, "path": path.relative_to(self.root).as_posix() if path else None,
-                  "count": frames.num_frames, "bytes": path.stat().st_size if path else None}
+            fr = {
+                "kind": kind,
+                "path": path.relative_to(self.root).as_posix() if path else None,
+                "count": frames.num_frames,
+                "bytes": path.stat().st_size if path else None,
+            }
         det = None
         if self.config.detections is not None:
             p = self.detection_path(video_id)
@@ -227,8 +261,13 @@ class Dataset:
             try:
                 return fn(*args)
             except (InputError, ManifestError, ValueError) as e:
-                problems.append(InputProblem(getattr(e, "path", None) or str(self.root), getattr(e, "line", None),
-                                             getattr(e, "reason", None) or str(e)))
+                problems.append(
+                    InputProblem(
+                        getattr(e, "path", None) or str(self.root),
+                        getattr(e, "line", None),
+                        getattr(e, "reason", None) or str(e),
+                    )
+                )
                 return None
 
         # File by file, so that one unreadable file is reported and the others are still walked.
@@ -248,15 +287,25 @@ class Dataset:
             last = max(rows, key=lambda n: n.stop_frame)
             if last.stop_frame > frames.num_frames:
                 path, _, line = last.source.rpartition(":")
-                problems.append(InputProblem(path, int(line) if line.isdigit() else None,
-                                             f"{last.narration_id} stops at frame {last.stop_frame} but {vid} "
-                                             f"has {frames.num_frames} frames"))
+                problems.append(
+                    InputProblem(
+                        path,
+                        int(line) if line.isdigit() else None,
+                        f"{last.narration_id} stops at frame {last.stop_frame} but {vid} "
+                        f"has {frames.num_frames} frames",
+                    )
+                )
             if self.config.detections is None:
                 continue
             dets = attempt(self.detections, vid)
             if dets is not None and len(dets) < frames.num_frames and self.config.format == "epic100":
-                problems.append(InputProblem(str(self.detection_path(vid)), None,
-                                             f"{len(dets)} detection frames for {frames.num_frames} video frames"))
+                problems.append(
+                    InputProblem(
+                        str(self.detection_path(vid)),
+                        None,
+                        f"{len(dets)} detection frames for {frames.num_frames} video frames",
+                    )
+                )
         return problems
 
     def close(self) -> None:

@@ -51,8 +51,12 @@ def _scale_box(b: Box, sx: float, sy: float) -> Box:
 
 def scale_detections(d: FrameDetections, sx: float, sy: float) -> FrameDetections:
     """Detections with x multiplied by ``sx`` and y by ``sy`` (boxes and offsets)."""
-    hands = tuple(HandDetection(_scale_box(h.box, sx, sy), h.score, h.state, h.side,
-                                (h.offset[0] * sx, h.offset[1] * sy)) for h in d.hands)
+    hands = tuple(
+        HandDetection(
+            _scale_box(h.box, sx, sy), h.score, h.state, h.side, (h.offset[0] * sx, h.offset[1] * sy)
+        )
+        for h in d.hands
+    )
     objects = tuple(ObjectDetection(_scale_box(o.box, sx, sy), o.score) for o in d.objects)
     return FrameDetections(d.frame, hands, objects)
 
@@ -84,16 +88,29 @@ def _record(rec: object, sx: float, sy: float) -> FrameDetections:
     if not isinstance(rec, dict) or not isinstance(rec.get("frame"), int) or isinstance(rec["frame"], bool):
         raise ValueError("each line must be an object with an integer 'frame'")
     hands = tuple(
-        HandDetection(_numbers(h.get("box"), 4, "box"), _score(h), _enum(HandState, h.get("state", 0)),
-                      _enum(HandSide, h.get("side", 1)), _numbers(h.get("offset", [0, 0]), 2, "offset"))
-        for h in rec.get("hands", []))
-    objects = tuple(ObjectDetection(_numbers(o.get("box"), 4, "box"), _score(o)) for o in rec.get("objects", []))
+        HandDetection(
+            _numbers(h.get("box"), 4, "box"),
+            _score(h),
+            _enum(HandState, h.get("state", 0)),
+            _enum(HandSide, h.get("side", 1)),
+            _numbers(h.get("offset", [0, 0]), 2, "offset"),
+        )
+        for h in rec.get("hands", [])
+    )
+    objects = tuple(
+        ObjectDetection(_numbers(o.get("box"), 4, "box"), _score(o)) for o in rec.get("objects", [])
+    )
     return scale_detections(FrameDetections(rec["frame"], hands, objects), sx, sy)
 
 
-def read_detections_jsonl(path: Path, width: int, height: int, *, target_size: tuple[int, int] | None = None,
-                          ) -> dict[int, FrameDetections]:
-    """Read per-frame detections given in pixels of ``width`` x ``height``, optionally rescaled to ``target_size``."""
+def read_detections_jsonl(
+    path: Path,
+    width: int,
+    height: int,
+    *,
+    target_size: tuple[int, int] | None = None,
+) -> dict[int, FrameDetections]:
+    """Read per-frame detections given in pixels of ``width`` x ``height``, rescaled to ``target_size``."""
     sx, sy = (1.0, 1.0) if target_size is None else (target_size[0] / width, target_size[1] / height)
     out: dict[int, FrameDetections] = {}
     try:
@@ -117,10 +134,20 @@ def write_detections_jsonl(path: Path, detections: Sequence[FrameDetections]) ->
     """Write one JSON line per frame (sorted by frame), in the pixels the detections are in."""
     lines = []
     for d in sorted(detections, key=lambda d: d.frame):
-        rec = {"frame": d.frame,
-               "hands": [{"box": list(h.box), "score": h.score, "state": int(h.state), "side": int(h.side),
-                          "offset": list(h.offset)} for h in d.hands],
-               "objects": [{"box": list(o.box), "score": o.score} for o in d.objects]}
+        rec = {
+            "frame": d.frame,
+            "hands": [
+                {
+                    "box": list(h.box),
+                    "score": h.score,
+                    "state": int(h.state),
+                    "side": int(h.side),
+                    "offset": list(h.offset),
+                }
+                for h in d.hands
+            ],
+            "objects": [{"box": list(o.box), "score": o.score} for o in d.objects],
+        }
         lines.append(json.dumps(rec, sort_keys=True))
     atomic_write(path, ("\n".join(lines) + "\n").encode("utf-8"))
 
@@ -137,8 +164,17 @@ def from_100doh(hand_dets: np.ndarray | None, obj_dets: np.ndarray | None, frame
         if r.shape[0] < 10:
             raise ValueError(f"100DOH hand row needs 10 numbers, got {r.shape[0]}")
         scale = r[6] * 10000.0
-        hands.append(HandDetection(tuple(float(v) for v in r[:4]), float(r[4]), HandState(int(r[5])),
-                                   HandSide(int(r[9])), (float(scale * r[7]), float(scale * r[8]))))
-    objects = [ObjectDetection(tuple(float(v) for v in r[:4]), float(r[4]))
-               for r in np.asarray(obj_dets if obj_dets is not None else np.zeros((0, 5)), dtype=np.float64)]
+        hands.append(
+            HandDetection(
+                tuple(float(v) for v in r[:4]),
+                float(r[4]),
+                HandState(int(r[5])),
+                HandSide(int(r[9])),
+                (float(scale * r[7]), float(scale * r[8])),
+            )
+        )
+    objects = [
+        ObjectDetection(tuple(float(v) for v in r[:4]), float(r[4]))
+        for r in np.asarray(obj_dets if obj_dets is not None else np.zeros((0, 5)), dtype=np.float64)
+    ]
     return FrameDetections(frame, tuple(hands), tuple(objects))

@@ -19,11 +19,12 @@ from egomine.io.problems import InputProblem
 from egomine.types import Box, Narration
 
 EGO4D_FPS = 30
-# '#C C', '#c C', '#CC', '# C' ... : the camera wearer; the rest of the text follows.
+# '#C C', '#c C', '#CC', '#C': the camera-wearer tag with its subject 'C'; the action follows.
 _WEARER_TAG = re.compile(r"^\s*#\s*c\s*c?\b\s*", re.IGNORECASE)
 _SKIP_WORDS = frozenset(
     "a an the some his her its their this that these those another other up down out back on off in into "
-    "onto from with to of over around away at by for through again".split())
+    "onto from with to of over around away at by for through again".split()
+)
 
 
 def _load_json(path: Path) -> object:
@@ -92,15 +93,30 @@ def read_ego4d_narrations(path: Path) -> NarrationTable:
                 if tag is None and not _WEARER_TAG.match(text):
                     tag = "not a camera-wearer (#C) narration"
                 if tag:
-                    table.problems.append(InputProblem(str(path), None, f"{where}: skipped ({tag}): {text!r}"))
+                    table.problems.append(
+                        InputProblem(str(path), None, f"{where}: skipped ({tag}): {text!r}")
+                    )
                     continue
                 clean = _WEARER_TAG.sub("", text, count=1).strip()
                 verb, noun = parse_verb_noun(clean)
-                table.rows.append(Narration(
-                    narration_id=f"{uid}_{pass_no}_{k}", video_id=uid, participant_id="",
-                    start_frame=frame0 + 1, stop_frame=frame0 + 1, start_sec=t, stop_sec=t,
-                    narration=clean, verb=verb, verb_class=-1, noun=noun, noun_class=-1,
-                    all_nouns=(noun,) if noun else (), source=f"{path}:{where}"))
+                table.rows.append(
+                    Narration(
+                        narration_id=f"{uid}_{pass_no}_{k}",
+                        video_id=uid,
+                        participant_id="",
+                        start_frame=frame0 + 1,
+                        stop_frame=frame0 + 1,
+                        start_sec=t,
+                        stop_sec=t,
+                        narration=clean,
+                        verb=verb,
+                        verb_class=-1,
+                        noun=noun,
+                        noun_class=-1,
+                        all_nouns=(noun,) if noun else (),
+                        source=f"{path}:{where}",
+                    )
+                )
     return table
 
 
@@ -146,21 +162,39 @@ def read_fho(path: Path) -> list[FhoAction]:
         try:
             uid = validate_id(video["video_uid"], "video_uid")
             meta = video.get("video_metadata") or {}
-            fps, w, h = float(meta.get("fps", EGO4D_FPS)), int(meta.get("width", 0)), int(meta.get("height", 0))
+            fps, w, h = (
+                float(meta.get("fps", EGO4D_FPS)),
+                int(meta.get("width", 0)),
+                int(meta.get("height", 0)),
+            )
             for ii, interval in enumerate(video.get("annotated_intervals") or []):
                 if interval.get("redacted"):
                     continue
                 for ai, a in enumerate(interval.get("narrated_actions") or []):
                     where = f"videos[{vi}].annotated_intervals[{ii}].narrated_actions[{ai}]"
-                    crit = {k: int(v) + 1 for k, v in (a.get("critical_frames") or {}).items() if v is not None}
-                    boxes = {str(fr["frame_type"]): tuple(_fho_box(b) for b in fr.get("boxes") or [])
-                             for fr in a.get("frames") or []}
-                    out.append(FhoAction(
-                        video_uid=uid, clip_uid=interval.get("clip_uid"), index=len(out),
-                        start_frame=int(a["start_frame"]) + 1, end_frame=int(a["end_frame"]) + 1,
-                        narration=str(a.get("narration_text", "")),
-                        verb=a.get("structured_verb") or a.get("freeform_verb"),
-                        fps=fps, width=w, height=h, critical_frames=crit, boxes=boxes))
+                    crit = {
+                        k: int(v) + 1 for k, v in (a.get("critical_frames") or {}).items() if v is not None
+                    }
+                    boxes = {
+                        str(fr["frame_type"]): tuple(_fho_box(b) for b in fr.get("boxes") or [])
+                        for fr in a.get("frames") or []
+                    }
+                    out.append(
+                        FhoAction(
+                            video_uid=uid,
+                            clip_uid=interval.get("clip_uid"),
+                            index=len(out),
+                            start_frame=int(a["start_frame"]) + 1,
+                            end_frame=int(a["end_frame"]) + 1,
+                            narration=str(a.get("narration_text", "")),
+                            verb=a.get("structured_verb") or a.get("freeform_verb"),
+                            fps=fps,
+                            width=w,
+                            height=h,
+                            critical_frames=crit,
+                            boxes=boxes,
+                        )
+                    )
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise InputError(path, f"{where}: malformed FHO record ({type(e).__name__}: {e})") from e
     return out

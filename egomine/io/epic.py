@@ -21,9 +21,21 @@ from egomine.io.problems import InputProblem
 from egomine.types import Narration, VideoInfo
 
 NARRATION_COLUMNS = (
-    "narration_id", "participant_id", "video_id", "narration_timestamp", "start_timestamp",
-    "stop_timestamp", "start_frame", "stop_frame", "narration", "verb", "verb_class", "noun",
-    "noun_class", "all_nouns", "all_noun_classes",
+    "narration_id",
+    "participant_id",
+    "video_id",
+    "narration_timestamp",
+    "start_timestamp",
+    "stop_timestamp",
+    "start_frame",
+    "stop_frame",
+    "narration",
+    "verb",
+    "verb_class",
+    "noun",
+    "noun_class",
+    "all_nouns",
+    "all_noun_classes",
 )
 TEST_COLUMNS = NARRATION_COLUMNS[:8]
 CLASS_COLUMNS = ("id", "key", "instances", "category")
@@ -74,7 +86,7 @@ def format_timestamp(sec: float, digits: int) -> str:
 
 
 def timestamp_to_frame(t_sec: float, video_id: str) -> int:
-    """EPIC frame rule: ``floor(t * F)`` with F from :func:`frame_rate_for`; frames are 1-based, so t=0 -> 1."""
+    """EPIC frame rule: ``floor(t * F)``, F from :func:`frame_rate_for`; 1-based, so t = 0 gives 1."""
     return max(1, math.floor(t_sec * frame_rate_for(video_id) + _FRAME_EPS))
 
 
@@ -167,7 +179,8 @@ def read_narrations(path: Path) -> NarrationTable:
             continue
         if len(fields) != len(header):
             table.problems.append(
-                InputProblem(str(path), line, f"expected {len(header)} columns, got {len(fields)}"))
+                InputProblem(str(path), line, f"expected {len(header)} columns, got {len(fields)}")
+            )
             continue
         row = dict(zip(header, fields, strict=True))
         try:
@@ -194,10 +207,23 @@ def _csv_bytes(header: tuple[str, ...], rows: list[list]) -> bytes:
 def write_narrations_csv(path: Path, rows: list[Narration]) -> None:
     """Write rows in the exact 15-column EPIC_100_train.csv format (narration_timestamp = start)."""
     out = [
-        [n.narration_id, n.participant_id, n.video_id, format_timestamp(n.start_sec, 3),
-         format_timestamp(n.start_sec, 2), format_timestamp(n.stop_sec, 2), n.start_frame, n.stop_frame,
-         n.narration, n.verb, n.verb_class, n.noun, n.noun_class,
-         repr(list(n.all_nouns)), repr(list(n.all_noun_classes))]
+        [
+            n.narration_id,
+            n.participant_id,
+            n.video_id,
+            format_timestamp(n.start_sec, 3),
+            format_timestamp(n.start_sec, 2),
+            format_timestamp(n.stop_sec, 2),
+            n.start_frame,
+            n.stop_frame,
+            n.narration,
+            n.verb,
+            n.verb_class,
+            n.noun,
+            n.noun_class,
+            repr(list(n.all_nouns)),
+            repr(list(n.all_noun_classes)),
+        ]
         for n in rows
     ]
     atomic_write(path, _csv_bytes(NARRATION_COLUMNS, out))
@@ -288,7 +314,7 @@ def _simple_rows(path: Path, columns: tuple[str, ...]) -> Iterator[tuple[int, di
 
 
 def read_video_info(path: Path) -> dict[str, VideoInfo]:
-    """Read EPIC_100_video_info.csv; frame_rate is the EPIC frame-numbering rate (native fps for other ids)."""
+    """Read EPIC_100_video_info.csv; frame_rate is the EPIC numbering rate (native fps for other ids)."""
     out: dict[str, VideoInfo] = {}
     for line, row in _simple_rows(path, VIDEO_INFO_COLUMNS):
         try:
@@ -303,7 +329,7 @@ def read_video_info(path: Path) -> dict[str, VideoInfo]:
 
 
 def write_video_info_csv(path: Path, infos: list[VideoInfo]) -> None:
-    """Write ``video_id,duration,fps,resolution``; duration from extra['duration'] or num_frames / frame_rate."""
+    """Write ``video_id,duration,fps,resolution``; duration: extra['duration'] or num_frames / frame_rate."""
     rows = []
     for v in infos:
         duration = v.extra.get("duration")

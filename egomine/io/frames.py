@@ -109,8 +109,11 @@ class RgbFramesTar(_JpegSource):
         self.path = Path(tar_path)
         try:
             self._tar = tarfile.open(self.path, "r:")  # uncompressed only: members need random access
-            self._index = {int(m[1]): info for info in self._tar.getmembers()
-                           if info.isfile() and (m := _JPEG_NAME.fullmatch(info.name))}
+            self._index = {
+                int(m[1]): info
+                for info in self._tar.getmembers()
+                if info.isfile() and (m := _JPEG_NAME.fullmatch(info.name))
+            }
         except (OSError, tarfile.TarError) as e:
             raise InputError(self.path, f"not a readable uncompressed tar of frames: {e}") from e
         self._count = len(self._index)
@@ -300,17 +303,30 @@ def open_frame_source(root: Path, participant_id: str, video_id: str, prefer: st
             return RgbFramesTar(path)
         if kind == "video" and path.is_file():
             return VideoFile(path, frame_rate_for(vid) if is_epic_video_id(vid) else None)
-    tried = ", ".join(str(p) for _, p in frame_candidates(root, pid, vid, prefer))
-    raise InputError(root, f"no frames for video {vid}; tried {tried}")
+    tried = [p for _, p in frame_candidates(root, pid, vid, prefer)]
+    raise InputError(tried[0], f"no frames for video {vid}; tried {', '.join(map(str, tried))}")
 
 
-def frame_candidates(root: Path, participant_id: str, video_id: str, prefer: str = "auto") -> list[tuple[str, Path]]:
+def frame_candidates(
+    root: Path, participant_id: str, video_id: str, prefer: str = "auto"
+) -> list[tuple[str, Path]]:
     """(kind, path) of the places a video's frames may be, in the order they are tried."""
-    rgb = [("folder", safe_join(root, participant_id, "rgb_frames", video_id)),
-           ("tar", safe_join(root, participant_id, "rgb_frames", f"{video_id}.tar"))]
-    vids = [("video", safe_join(root, participant_id, "videos", f"{video_id}{ext}")) for ext in (".MP4", ".mp4")]
+    rgb = [
+        ("folder", safe_join(root, participant_id, "rgb_frames", video_id)),
+        ("tar", safe_join(root, participant_id, "rgb_frames", f"{video_id}.tar")),
+    ]
+    vids = [
+        ("video", safe_join(root, participant_id, "videos", f"{video_id}{ext}")) for ext in (".MP4", ".mp4")
+    ]
     return {"rgb_frames": rgb, "videos": vids, "auto": rgb + vids}[prefer]
 
 
-__all__ = ["FrameSource", "RgbFramesFolder", "RgbFramesTar", "VideoFile", "write_video_mp4",
-           "open_frame_source", "frame_candidates"]
+__all__ = [
+    "FrameSource",
+    "RgbFramesFolder",
+    "RgbFramesTar",
+    "VideoFile",
+    "write_video_mp4",
+    "open_frame_source",
+    "frame_candidates",
+]

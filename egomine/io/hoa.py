@@ -32,11 +32,14 @@ RELEASE_THRESHOLDS = {"hand": 0.1, "object": 0.01}
 _F = descriptor_pb2.FieldDescriptorProto
 
 
-def _add_message(fp: descriptor_pb2.FileDescriptorProto, name: str, fields: list[tuple]) -> descriptor_pb2.DescriptorProto:
+def _add_message(
+    fp: descriptor_pb2.FileDescriptorProto, name: str, fields: list[tuple]
+) -> descriptor_pb2.DescriptorProto:
     msg = fp.message_type.add(name=name)
     for fname, number, ftype, type_name, repeated in fields:
-        f = msg.field.add(name=fname, number=number, type=ftype,
-                          label=_F.LABEL_REPEATED if repeated else _F.LABEL_OPTIONAL)
+        f = msg.field.add(
+            name=fname, number=number, type=ftype, label=_F.LABEL_REPEATED if repeated else _F.LABEL_OPTIONAL
+        )
         if type_name:
             f.type_name = type_name
     return msg
@@ -45,30 +48,54 @@ def _add_message(fp: descriptor_pb2.FileDescriptorProto, name: str, fields: list
 @cache
 def _classes() -> dict[str, type]:
     """Message classes of the ``model.detections`` schema, built at run time (no generated code)."""
-    fp = descriptor_pb2.FileDescriptorProto(name="egomine_hoa_detections.proto", package="model.detections",
-                                            syntax="proto3")
+    fp = descriptor_pb2.FileDescriptorProto(
+        name="egomine_hoa_detections.proto", package="model.detections", syntax="proto3"
+    )
     flt, enum, msg, s, i32 = _F.TYPE_FLOAT, _F.TYPE_ENUM, _F.TYPE_MESSAGE, _F.TYPE_STRING, _F.TYPE_INT32
     p = ".model.detections."
     _add_message(fp, "FloatVector", [("x", 1, flt, None, False), ("y", 2, flt, None, False)])
-    _add_message(fp, "BBox", [("left", 1, flt, None, False), ("top", 2, flt, None, False),
-                              ("right", 3, flt, None, False), ("bottom", 4, flt, None, False)])
-    hand = _add_message(fp, "HandDetection", [
-        ("bbox", 1, msg, p + "BBox", False), ("score", 2, flt, None, False),
-        ("state", 3, enum, p + "HandDetection.HandState", False),
-        ("object_offset", 4, msg, p + "FloatVector", False),
-        ("side", 5, enum, p + "HandDetection.HandSide", False)])
+    _add_message(
+        fp,
+        "BBox",
+        [
+            ("left", 1, flt, None, False),
+            ("top", 2, flt, None, False),
+            ("right", 3, flt, None, False),
+            ("bottom", 4, flt, None, False),
+        ],
+    )
+    hand = _add_message(
+        fp,
+        "HandDetection",
+        [
+            ("bbox", 1, msg, p + "BBox", False),
+            ("score", 2, flt, None, False),
+            ("state", 3, enum, p + "HandDetection.HandState", False),
+            ("object_offset", 4, msg, p + "FloatVector", False),
+            ("side", 5, enum, p + "HandDetection.HandSide", False),
+        ],
+    )
     for enum_cls in (HandState, HandSide):
         e = hand.enum_type.add(name=enum_cls.__name__)
         for member in enum_cls:
             e.value.add(name=member.name, number=int(member))
     _add_message(fp, "ObjectDetection", [("bbox", 1, msg, p + "BBox", False), ("score", 2, flt, None, False)])
-    _add_message(fp, "Detections", [
-        ("video_id", 1, s, None, False), ("frame_number", 2, i32, None, False),
-        ("hands", 3, msg, p + "HandDetection", True), ("objects", 4, msg, p + "ObjectDetection", True)])
+    _add_message(
+        fp,
+        "Detections",
+        [
+            ("video_id", 1, s, None, False),
+            ("frame_number", 2, i32, None, False),
+            ("hands", 3, msg, p + "HandDetection", True),
+            ("objects", 4, msg, p + "ObjectDetection", True),
+        ],
+    )
     pool = descriptor_pool.DescriptorPool()
     pool.Add(fp)
     names = ("FloatVector", "BBox", "HandDetection", "ObjectDetection", "Detections")
-    return {n: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"model.detections.{n}")) for n in names}
+    return {
+        n: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"model.detections.{n}")) for n in names
+    }
 
 
 def detections_message_class() -> type:
@@ -80,7 +107,9 @@ def _clip01(v: float) -> float:
     return min(1.0, max(0.0, v))
 
 
-def encode_frame(video_id: str, frame_number: int, detections: FrameDetections, width: int, height: int) -> bytes:
+def encode_frame(
+    video_id: str, frame_number: int, detections: FrameDetections, width: int, height: int
+) -> bytes:
     """Serialise pixel detections of a ``width`` x ``height`` frame as a normalised Detections message."""
     msg = detections_message_class()(video_id=video_id, frame_number=frame_number)
     for h in detections.hands:
@@ -95,8 +124,9 @@ def encode_frame(video_id: str, frame_number: int, detections: FrameDetections, 
     return msg.SerializeToString()
 
 
-def decode_frame(data: bytes, width: int, height: int, *, path: str | Path = "<bytes>",
-                 index: int | None = None) -> FrameDetections:
+def decode_frame(
+    data: bytes, width: int, height: int, *, path: str | Path = "<bytes>", index: int | None = None
+) -> FrameDetections:
     """Parse one Detections message into pixels of a ``width`` x ``height`` frame.
 
     Pixel x = normalised x * width (and y * height): the release normalised by dividing pixel
@@ -114,9 +144,15 @@ def decode_frame(data: bytes, width: int, height: int, *, path: str | Path = "<b
 
     try:
         hands = tuple(
-            HandDetection(box=box(h.bbox), score=h.score, state=HandState(h.state), side=HandSide(h.side),
-                          offset=(h.object_offset.x * width, h.object_offset.y * height))
-            for h in msg.hands)
+            HandDetection(
+                box=box(h.bbox),
+                score=h.score,
+                state=HandState(h.state),
+                side=HandSide(h.side),
+                offset=(h.object_offset.x * width, h.object_offset.y * height),
+            )
+            for h in msg.hands
+        )
     except ValueError as e:  # proto3 enums are open: an unknown state/side means a corrupt item
         raise InputError(path, f"item {index}: {e}") from e
     objects = tuple(ObjectDetection(box=box(o.bbox), score=o.score) for o in msg.objects)
@@ -177,14 +213,19 @@ def write_hoa_pickle(path: Path, frames: list[bytes]) -> None:
 class HOADetections:
     """One video's HOA detections in pixels of a ``width`` x ``height`` frame, decoded lazily per frame."""
 
-    def __init__(self, path: Path, width: int, height: int, hand_threshold: float = 0.5,
-                 object_threshold: float = 0.5):
+    def __init__(
+        self, path: Path, width: int, height: int, hand_threshold: float = 0.5, object_threshold: float = 0.5
+    ):
         self.path = Path(path)
         self.width, self.height = width, height
         self.hand_threshold, self.object_threshold = hand_threshold, object_threshold
         if self.path.stem in KNOWN_BAD_VIDEOS:
-            log.warning("%s: %s is a known bad file in the EPIC-KITCHENS-100 hand-object release; "
-                        "its detections may be wrong or misaligned", self.path, self.path.stem)
+            log.warning(
+                "%s: %s is a known bad file in the EPIC-KITCHENS-100 hand-object release; "
+                "its detections may be wrong or misaligned",
+                self.path,
+                self.path.stem,
+            )
         self._items = load_hoa_pickle(self.path)
         self._cache: dict[int, FrameDetections] = {}
 
@@ -196,10 +237,12 @@ class HOADetections:
         if not 1 <= frame_number <= len(self._items):
             return FrameDetections(frame=frame_number)
         if frame_number not in self._cache:
-            d = decode_frame(self._items[frame_number - 1], self.width, self.height, path=self.path,
-                             index=frame_number - 1)
+            d = decode_frame(
+                self._items[frame_number - 1], self.width, self.height, path=self.path, index=frame_number - 1
+            )
             self._cache[frame_number] = FrameDetections(
                 frame=frame_number,
                 hands=tuple(h for h in d.hands if h.score >= self.hand_threshold),
-                objects=tuple(o for o in d.objects if o.score >= self.object_threshold))
+                objects=tuple(o for o in d.objects if o.score >= self.object_threshold),
+            )
         return self._cache[frame_number]

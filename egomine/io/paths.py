@@ -10,7 +10,7 @@ _ID = re.compile(r"[A-Za-z0-9_.:-]+")
 
 
 def validate_id(value: str, what: str) -> str:
-    """Return ``value`` if it is a safe id (``[A-Za-z0-9_.:-]``, no ``..``), else raise ValueError naming ``what``."""
+    """``value`` if it is a safe id (``[A-Za-z0-9_.:-]``, no ``..``); else ValueError naming ``what``."""
     if not isinstance(value, str) or not _ID.fullmatch(value) or ".." in value:
         raise ValueError(f"invalid {what} {value!r}: ids may use only letters, digits and _ . : - (no '..')")
     return value

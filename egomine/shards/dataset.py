@@ -126,7 +126,8 @@ class ShardDataset(Dataset):
             rng = np.random.default_rng([self.seed, self.epoch, i])
             image, label, depth = augment_arrays(image, label, depth, rng)
         item: dict[str, Any] = {
-            "image": torch.from_numpy(image).permute(2, 0, 1).float().div_(255.0),
+            # numpy, not torch ops: no intra-op thread pool contention inside DataLoader workers
+            "image": torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1), np.float32) / np.float32(255)),
             "label": torch.from_numpy(label.astype(np.int64)),
             "meta": sample.meta,
         }

@@ -16,6 +16,7 @@ bytes. The file is named ``<sha256 of its bytes>.mcap``.
 from __future__ import annotations
 
 import io
+import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,7 @@ LIBRARY = "egomine-shards/1"
 META_TOPIC = "/sample/meta"
 IMAGE_TOPICS = {"image": "/sample/image", "label": "/sample/label", "depth": "/sample/depth"}
 ATTACHMENT_PREFIX = "/sample/"
+_ATTACHMENT_NAME = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
 META_SCHEMA = {
     "title": "egomine.SampleMeta",
     "type": "object",
@@ -96,7 +98,7 @@ class ShardInfo:
 
 
 def _topic_for(name: str) -> str:
-    if name in IMAGE_TOPICS or name == "meta" or not name.replace("_", "").isalnum() or not name.islower():
+    if name in IMAGE_TOPICS or name == "meta" or not _ATTACHMENT_NAME.match(name):
         raise ValueError(f"attachment name {name!r} must be lower-case [a-z0-9_] and not meta/image/label/depth")
     return ATTACHMENT_PREFIX + name
 

@@ -59,7 +59,7 @@ Ground truth (``InteractionTruth``, read with ``load_ground_truth(root)``, keyed
     names: knife cut, spoon scoop, spatula support, fork stick, cup contain.
 """
 
-from egomine.synth.generate import SynthSummary, generate
+from egomine.synth.generator import SynthSummary, generate
 from egomine.synth.presets import PRESETS, Preset, get_preset
 from egomine.synth.truth import InteractionTruth, load_ground_truth
 

@@ -90,7 +90,7 @@ def _reason(H, **kw):
 def test_check_homography_reasons():
     good = np.array([[1.05, 0.02, 4.0], [-0.01, 0.97, -3.0], [1e-5, -2e-5, 1.0]])
     assert _reason(good)[0] is None
-    assert _reason(np.diag([1.0, 1.0, 0.0]) + np.array([[0, 0, 0], [0, 0, 0], [0, 0, 1.0]]) * 0)[0] == "degenerate"
+    assert _reason(np.diag([1.0, 1.0, 0.0]))[0] == "degenerate"  # every point sent to infinity
     assert _reason(np.array([[1.0, 2.0, 0], [0.5, 1.0, 0], [0, 0, 1.0]]))[0] == "degenerate"  # rank 2
     mirror = np.array([[-1.0, 0, 456], [0, 1.0, 0], [0, 0, 1.0]])
     reason, nums = _reason(mirror)

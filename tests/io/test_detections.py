@@ -47,22 +47,28 @@ def test_jsonl_round_trip_and_rescale(tmp_path):
     assert sorted(got) == [1, 2, 3] and got[3] == frames[0]
     big = read_detections_jsonl(path, 456, 256, target_size=(912, 512))
     assert big[1] == scale_detections(frames[1], 2.0, 2.0)
-    named = {"frame": 9, "hands": [{"box": [1, 2, 3, 4], "score": 0.5, "state": "portable_object",
-                                    "side": "LEFT"}], "objects": []}
+    named = {
+        "frame": 9,
+        "hands": [{"box": [1, 2, 3, 4], "score": 0.5, "state": "portable_object", "side": "LEFT"}],
+        "objects": [],
+    }
     path.write_text(json.dumps(named) + "\n")
     h = read_detections_jsonl(path, 10, 10)[9].hands[0]
     assert (h.state, h.side, h.offset) == (HandState.PORTABLE_OBJECT, HandSide.LEFT, (0.0, 0.0))
 
 
-@pytest.mark.parametrize("bad", [
-    "not json",
-    '{"hands": []}',
-    '{"frame": 1, "hands": [{"box": [1, 2, 3], "score": 0.5}]}',
-    '{"frame": 1, "objects": [{"box": [1, 2, 3, 4]}]}',
-    '{"frame": 1, "hands": [{"box": [1, 2, 3, 4], "score": 0.5, "state": 9}]}',
-    '{"frame": 1, "objects": [{"box": [1, 2, 3, NaN], "score": 1}]}',
-    '{"frame": 1}',  # duplicate of line 1
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        "not json",
+        '{"hands": []}',
+        '{"frame": 1, "hands": [{"box": [1, 2, 3], "score": 0.5}]}',
+        '{"frame": 1, "objects": [{"box": [1, 2, 3, 4]}]}',
+        '{"frame": 1, "hands": [{"box": [1, 2, 3, 4], "score": 0.5, "state": 9}]}',
+        '{"frame": 1, "objects": [{"box": [1, 2, 3, NaN], "score": 1}]}',
+        '{"frame": 1}',  # duplicate of line 1
+    ],
+)
 def test_jsonl_errors_name_file_and_line(tmp_path, bad):
     path = tmp_path / "v.jsonl"
     path.write_text('{"frame": 1}\n\n' + bad + "\n")

@@ -26,8 +26,12 @@ from egomine.io.epic import (
 )
 from egomine.types import Narration, VideoInfo
 
-ROW_FILES = ["epic100_train_rows.csv", "epic100_validation_rows.csv", "epic100_ext50fps_rows.csv",
-             "epic100_test_timestamps_rows.csv"]
+ROW_FILES = [
+    "epic100_train_rows.csv",
+    "epic100_validation_rows.csv",
+    "epic100_ext50fps_rows.csv",
+    "epic100_test_timestamps_rows.csv",
+]
 
 
 def test_frame_rate_rule():
@@ -85,10 +89,21 @@ def test_reads_real_rows(formats, name):
 def _narration(i: int, vid: str = "P01_01") -> Narration:
     start = 1.5 + i * 2.25
     return Narration(
-        narration_id=f"{vid}_{i}", video_id=vid, participant_id=vid[:3], start_sec=start, stop_sec=start + 1.25,
-        start_frame=timestamp_to_frame(start, vid), stop_frame=timestamp_to_frame(start + 1.25, vid),
-        narration="put knife, spoon on board", verb="put-on", verb_class=1, noun="knife:bread", noun_class=4,
-        all_nouns=("knife:bread", "spoon", "board:chopping"), all_noun_classes=(4, 1, 9))
+        narration_id=f"{vid}_{i}",
+        video_id=vid,
+        participant_id=vid[:3],
+        start_sec=start,
+        stop_sec=start + 1.25,
+        start_frame=timestamp_to_frame(start, vid),
+        stop_frame=timestamp_to_frame(start + 1.25, vid),
+        narration="put knife, spoon on board",
+        verb="put-on",
+        verb_class=1,
+        noun="knife:bread",
+        noun_class=4,
+        all_nouns=("knife:bread", "spoon", "board:chopping"),
+        all_noun_classes=(4, 1, 9),
+    )
 
 
 def test_narrations_round_trip(tmp_path):
@@ -108,6 +123,7 @@ def test_narrations_round_trip(tmp_path):
 def test_written_literals_match_epic_style(tmp_path, formats):
     path = tmp_path / "out.csv"
     write_narrations_csv(path, read_narrations(formats / "epic100_train_rows.csv").rows)
+
     # Byte-identical except narration_timestamp, which Narration does not keep (written as the start).
     def rows(p):
         return [r[:3] + r[4:] for r in csv.reader(p.read_text().splitlines())]
@@ -185,7 +201,10 @@ def test_classes_round_trip_and_errors(tmp_path):
 def test_video_info_and_frame_counts(tmp_path, formats):
     info = read_video_info(formats / "epic100_video_info_rows.csv")
     assert info["P01_01"].frame_rate == 60 and abs(info["P01_01"].fps - 59.94) < 0.01
-    assert info["P01_101"].frame_rate == 50 and (info["P01_101"].width, info["P01_101"].height) == (1920, 1080)
+    assert info["P01_101"].frame_rate == 50 and (info["P01_101"].width, info["P01_101"].height) == (
+        1920,
+        1080,
+    )
     assert info["P18_09"].frame_rate == 60  # 90 fps native, still counted at 60
     out = tmp_path / "vi.csv"
     write_video_info_csv(out, list(info.values()))

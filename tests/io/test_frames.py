@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import tarfile
 
+import av
 import cv2
 import numpy as np
 import pytest
@@ -111,6 +112,19 @@ def test_truncated_and_garbage_video_raise_input_error(tmp_path):
     with pytest.raises(InputError) as e:
         VideoFile(bad, 50).read_many(list(range(1, 31)))
     assert e.value.path == str(bad)
+    # Index first (faststart), data cut: opens fine, then must fail on the missing frames.
+    fast = tmp_path / "fast.mp4"
+    with av.open(str(path)) as src, av.open(str(fast), "w", options={"movflags": "faststart"}) as dst:
+        out = dst.add_stream_from_template(src.streams.video[0])
+        for packet in src.demux(src.streams.video[0]):
+            if packet.dts is not None:
+                packet.stream = out
+                dst.mux(packet)
+    data = fast.read_bytes()
+    assert data.find(b"moov") < 100
+    bad.write_bytes(data[: len(data) * 2 // 3])
+    with pytest.raises(InputError, match="cut.mp4"):
+        VideoFile(bad, 50).read_many(list(range(1, 31)))
     junk = tmp_path / "junk.mp4"
     junk.write_bytes(b"\x00" * 1000)
     with pytest.raises(InputError, match="junk.mp4"):

@@ -28,9 +28,16 @@ def _frame(k: int, rng: np.random.Generator, w: int = 456, h: int = 256) -> Fram
         x1, y1 = rng.uniform(0, w - 20), rng.uniform(0, h - 20)
         return (x1, y1, rng.uniform(x1 + 1, w), rng.uniform(y1 + 1, h))
 
-    hands = tuple(HandDetection(box(), float(rng.uniform(0.05, 1)), HandState(int(rng.integers(5))),
-                                HandSide(int(rng.integers(2))), tuple(rng.uniform(-100, 100, 2)))
-                  for _ in range(rng.integers(0, 3)))
+    hands = tuple(
+        HandDetection(
+            box(),
+            float(rng.uniform(0.05, 1)),
+            HandState(int(rng.integers(5))),
+            HandSide(int(rng.integers(2))),
+            tuple(rng.uniform(-100, 100, 2)),
+        )
+        for _ in range(rng.integers(0, 3))
+    )
     objects = tuple(ObjectDetection(box(), float(rng.uniform(0.01, 1))) for _ in range(rng.integers(0, 4)))
     return FrameDetections(k, hands, objects)
 
@@ -39,7 +46,9 @@ def _close(a: FrameDetections, b: FrameDetections, tol: float) -> None:
     assert a.frame == b.frame and len(a.hands) == len(b.hands) and len(a.objects) == len(b.objects)
     for ha, hb in zip(a.hands, b.hands, strict=True):
         assert (ha.state, ha.side) == (hb.state, hb.side)
-        np.testing.assert_allclose(ha.box + ha.offset + (ha.score,), hb.box + hb.offset + (hb.score,), atol=tol)
+        np.testing.assert_allclose(
+            ha.box + ha.offset + (ha.score,), hb.box + hb.offset + (hb.score,), atol=tol
+        )
     for oa, ob in zip(a.objects, b.objects, strict=True):
         np.testing.assert_allclose(oa.box + (oa.score,), ob.box + (ob.score,), atol=tol)
 
@@ -58,18 +67,27 @@ def test_encode_decode_round_trip_and_scaling():
 
 def test_encode_clips_boxes_to_the_frame():
     d = FrameDetections(3, objects=(ObjectDetection((-10.0, -5.0, 500.0, 300.0), 0.9),))
-    assert decode_frame(encode_frame("P01_01", 3, d, 456, 256), 456, 256).objects[0].box == (0.0, 0.0, 456.0, 256.0)
+    assert decode_frame(encode_frame("P01_01", 3, d, 456, 256), 456, 256).objects[0].box == (
+        0.0,
+        0.0,
+        456.0,
+        256.0,
+    )
 
 
 def _real_record(text: str):
     msg = detections_message_class()()
     msg.video_id = re.search(r"video_id='(\w+)'", text)[1]
     msg.frame_number = int(re.search(r"frame_number=(\d+)", text)[1])
-    boxes = re.findall(r"BBox\(top_left_x=([\d.]+), top=([\d.]+), right=([\d.]+), bottom=([\d.]+)\), score=([\d.]+)",
-                       text)
-    hands = re.findall(r"HandState\.\w+: (\d)>, side=<HandSide\.\w+: (\d)>, object_offset=FloatVector\(x=([-\d.e]+), "
-                       r"y=([-\d.e]+)\)", text)
-    objects, hand_boxes = boxes[: len(boxes) - len(hands)], boxes[len(boxes) - len(hands):]
+    boxes = re.findall(
+        r"BBox\(top_left_x=([\d.]+), top=([\d.]+), right=([\d.]+), bottom=([\d.]+)\), score=([\d.]+)", text
+    )
+    hands = re.findall(
+        r"HandState\.\w+: (\d)>, side=<HandSide\.\w+: (\d)>, object_offset=FloatVector\(x=([-\d.e]+), "
+        r"y=([-\d.e]+)\)",
+        text,
+    )
+    objects, hand_boxes = boxes[: len(boxes) - len(hands)], boxes[len(boxes) - len(hands) :]
     for b in objects:
         o = msg.objects.add(score=float(b[4]))
         o.bbox.left, o.bbox.top, o.bbox.right, o.bbox.bottom = map(float, b[:4])
@@ -104,16 +122,19 @@ class _Evil:
         return (os.system, ("touch PWNED_MARKER",))
 
 
-@pytest.mark.parametrize("payload", [
-    pickle.dumps([b"ok", _Evil()], protocol=2),
-    pickle.dumps(_Evil()),
-    pickle.dumps([1, 2, 3]),
-    pickle.dumps({"a": b"x"}),
-    pickle.dumps([b"a", [b"b"]]),
-    pickle.dumps([b"a" * 100, b"b" * 100], protocol=2)[:-30],
-    b"",
-    b"not a pickle at all",
-])
+@pytest.mark.parametrize(
+    "payload",
+    [
+        pickle.dumps([b"ok", _Evil()], protocol=2),
+        pickle.dumps(_Evil()),
+        pickle.dumps([1, 2, 3]),
+        pickle.dumps({"a": b"x"}),
+        pickle.dumps([b"a", [b"b"]]),
+        pickle.dumps([b"a" * 100, b"b" * 100], protocol=2)[:-30],
+        b"",
+        b"not a pickle at all",
+    ],
+)
 def test_hostile_or_broken_pickles_raise_input_error(tmp_path, payload, monkeypatch):
     monkeypatch.chdir(tmp_path)
     path = tmp_path / "P01_01.pkl"
@@ -153,6 +174,7 @@ def test_codecs_encode_is_only_a_latin1_bytes_builder(tmp_path):
     class Rot:
         def __reduce__(self):
             import _codecs
+
             return (_codecs.encode, ("abc", "rot13"))
 
     path = tmp_path / "x.pkl"

@@ -3,6 +3,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -87,7 +88,8 @@ def test_label_map_later_mask_wins_and_values_name_affordances() -> None:
 
 
 def _rerun_cli() -> str | None:
-    return shutil.which("rerun")
+    beside = Path(sys.executable).parent / "rerun"  # the venv's CLI even when the venv is not activated
+    return str(beside) if beside.exists() else shutil.which("rerun")
 
 
 @pytest.mark.skipif(_rerun_cli() is None, reason="rerun CLI not installed")

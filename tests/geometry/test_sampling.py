@@ -1,0 +1,84 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from egomine.geometry.sampling import (
+    farthest_mask_point,
+    farthest_point_sampling,
+    nearest_to,
+    negative_points_rule,
+    snap_into_mask,
+)
+
+coords = st.floats(-50, 150, allow_nan=False)
+point_sets = arrays(np.float64, st.tuples(st.integers(1, 40), st.just(2)), elements=coords)
+
+
+@settings(max_examples=60, deadline=None)
+@given(point_sets, st.integers(1, 50))
+def test_fps_distinct_and_spread(pts, k):
+    idx = farthest_point_sampling(pts, k)
+    assert len(idx) == min(k, len(pts)) and len(set(idx.tolist())) == len(idx) and idx[0] == 0
+    if k >= 2 and len(pts) >= 2:
+        # The second pick is a point farthest from the first.
+        d = np.linalg.norm(pts - pts[0], axis=1)
+        assert d[idx[1]] == pytest.approx(d.max())
+    assert np.array_equal(idx, farthest_point_sampling(pts, k))
+
+
+def test_fps_covers_clusters_and_start():
+    rng = np.random.default_rng(0)
+    centres = np.array([[0, 0], [100, 0], [0, 100], [100, 100]])
+    pts = np.concatenate([c + rng.normal(0, 1, (25, 2)) for c in centres])
+    idx = farthest_point_sampling(pts, 4, start=30)
+    assert idx[0] == 30 and sorted(i // 25 for i in idx) == [0, 1, 2, 3]
+    assert len(farthest_point_sampling(pts, 0)) == 0
+    with pytest.raises(ValueError):
+        farthest_point_sampling(pts, 3, start=100)
+
+
+def test_nearest_to():
+    pts = np.array([[0, 0], [5, 5], [1, 1], [10, 0]], float)
+    assert nearest_to(pts, (0.2, 0.2), 2).tolist() == [0, 2]
+    assert len(nearest_to(pts, (0, 0), 10)) == 4
+
+
+masks = arrays(np.bool_, (30, 40), elements=st.booleans())
+
+
+@settings(max_examples=60, deadline=None)
+@given(masks, point_sets, st.integers(0, 3))
+def test_snap_lands_inside(mask, pts, erode_px):
+    if not mask.any():
+        with pytest.raises(ValueError, match="empty"):
+            snap_into_mask(pts, mask, erode_px)
+        return
+    out, moved = snap_into_mask(pts, mask, erode_px)
+    xs, ys = np.rint(out).astype(int).T
+    assert mask[ys, xs].all()
+    assert np.array_equal(out[~moved], pts[~moved])
+
+
+def test_snap_prefers_eroded_interior():
+    mask = np.zeros((50, 50), bool)
+    mask[10:40, 10:40] = True
+    out, moved = snap_into_mask(np.array([[10.0, 25.0], [25.0, 25.0], [0.0, 0.0]]), mask, erode_px=3)
+    assert moved.tolist() == [True, False, True]
+    assert out[0].tolist() == [13.0, 25.0] and out[2].tolist() == [13.0, 13.0]
+
+
+def test_farthest_and_negatives():
+    mask = np.zeros((40, 120), bool)
+    mask[15:25, 10:110] = True  # a bar; grasp at its left end
+    grasp = np.array([[15.0, 20.0], [17.0, 19.0]])
+    fx, fy = farthest_mask_point(mask, grasp)
+    assert fx == 109.0
+    neg = negative_points_rule(mask, grasp, offset_frac=0.15)
+    assert neg.shape == (2, 2)
+    xs, ys = np.rint(neg).astype(int).T
+    assert mask[ys, xs].all()
+    assert neg[0, 0] > neg[1, 0] > 80  # the second is a little way back toward the grasp
+    with pytest.raises(ValueError, match="empty"):
+        farthest_mask_point(np.zeros_like(mask), grasp)

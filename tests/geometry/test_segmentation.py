@@ -1,0 +1,90 @@
+import cv2
+import numpy as np
+import pytest
+
+from egomine.geometry.masks import box_mask, mask_box, mask_iou
+from egomine.geometry.segmentation import mask_score, segment_hand, segment_in_box, split_parts
+from tests.geometry.synthetic import draw_tool, texture
+
+
+def _centre(mask):
+    ys, xs = np.nonzero(mask)
+    return np.array([[xs.mean(), ys.mean()]])
+
+
+@pytest.mark.parametrize("seed,angle", [(0, 15.0), (3, 0.0), (4, 100.0)])
+def test_segment_in_box_finds_the_tool(seed, angle):
+    img, handle, blade = draw_tool(seed=seed, angle_deg=angle)
+    tool = handle | blade
+    box = mask_box(tool)
+    mask, score = segment_in_box(img, box)
+    assert mask_iou(mask, tool) >= 0.85
+    seeded, _ = segment_in_box(img, box, positives=np.r_[_centre(handle), _centre(blade)])
+    assert mask_iou(seeded, tool) >= 0.85
+    assert 0.0 <= score <= 1.0
+    # Deterministic: GrabCut's RNG is seeded.
+    assert np.array_equal(mask, segment_in_box(img, box)[0])
+
+
+def test_segment_in_box_degenerate_boxes():
+    img = texture(64, 64)
+    for box in [(10, 10, 10, 30), (100, 100, 120, 120), (-50, -50, -40, -40)]:
+        mask, score = segment_in_box(img, box)
+        assert mask.shape == (64, 64) and not mask.any() and score == 0.0
+    mask, _ = segment_in_box(img, (0, 0, 63, 63))  # the box fills the frame: still runs
+    assert mask.shape == (64, 64)
+    with pytest.raises(ValueError, match="uint8"):
+        segment_in_box(img[..., 0], (0, 0, 10, 10))
+
+
+@pytest.mark.parametrize("seed,angle", [(0, 15.0), (1, -30.0), (2, 60.0), (5, -75.0)])
+def test_split_parts_two_part_tool(seed, angle):
+    img, handle, blade = draw_tool(seed=seed, angle_deg=angle)
+    tool = handle | blade
+    grasp, func = _centre(handle), _centre(blade)
+    a, b = split_parts(img, tool, grasp, func)
+    assert not (a & b).any() and np.array_equal(a | b, tool)
+    assert mask_iou(a, handle) >= 0.85 and mask_iou(b, blade) >= 0.85
+    # Reversing the seeds swaps the parts.
+    b2, a2 = split_parts(img, tool, func, grasp)
+    assert np.array_equal(a, a2) and np.array_equal(b, b2)
+
+
+def test_split_parts_edge_cases():
+    img, handle, blade = draw_tool()
+    tool = handle | blade
+    a, b = split_parts(img, tool, _centre(handle), np.zeros((0, 2)))
+    assert np.array_equal(a, tool) and not b.any()
+    a, b = split_parts(img, np.zeros_like(tool), _centre(handle), _centre(blade))
+    assert not a.any() and not b.any()
+    with pytest.raises(ValueError, match="shape"):
+        split_parts(img, tool[:10], _centre(handle), _centre(blade))
+
+
+def _draw_hand(seed=0):
+    img = texture(seed=seed)
+    img = (0.5 * img + 0.5 * np.array([150, 170, 190])).astype(np.uint8)
+    hand = np.zeros(img.shape[:2], np.uint8)
+    cv2.ellipse(hand, (220, 150), (45, 35), 20, 0, 360, 1, -1)
+    for k in range(4):
+        cv2.line(hand, (195 + 18 * k, 130), (185 + 22 * k, 80), 1, 11)
+    hand = hand.astype(bool)
+    rng = np.random.default_rng(seed)
+    skin = np.array([120, 150, 205]) + rng.normal(0, 5, (hand.sum(), 3))  # BGR
+    img[hand] = np.clip(skin, 0, 255).astype(np.uint8)
+    return img, hand
+
+
+def test_segment_hand():
+    img, hand = _draw_hand()
+    x1, y1, x2, y2 = mask_box(hand)
+    mask, score = segment_hand(img, (x1 - 3, y1 - 3, x2 + 3, y2 + 3))
+    assert mask_iou(mask, hand) >= 0.8 and 0 < score <= 1
+
+
+def test_mask_score_prefers_the_true_mask():
+    img, handle, blade = draw_tool()
+    tool = handle | blade
+    shifted = box_mask(tool.shape, mask_box(tool))
+    assert mask_score(img, tool) > mask_score(img, shifted)
+    assert mask_score(img, np.zeros_like(tool)) == 0.0

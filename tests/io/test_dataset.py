@@ -1,0 +1,153 @@
+from __future__ import annotations
+
+import shutil
+
+import cv2
+import numpy as np
+import pydantic
+import pytest
+
+import egomine.io.dataset as dataset_mod
+from egomine.errors import ManifestError
+from egomine.io.dataset import Dataset, DatasetConfig
+from egomine.io.detections import write_detections_jsonl
+from egomine.io.epic import timestamp_to_frame, write_classes_csv, write_narrations_csv
+from egomine.io.hoa import encode_frame, write_hoa_pickle
+from egomine.types import FrameDetections, HandDetection, HandSide, HandState, Narration, ObjectDetection
+
+from .conftest import smooth_image
+
+N_FRAMES = 12
+SIZE = (128, 72)  # frame source size; detections are made for 456x256
+
+
+def _narr(vid: str, k: int, start: float, stop: float) -> Narration:
+    return Narration(
+        f"{vid}_{k}",
+        vid,
+        vid[:3],
+        timestamp_to_frame(start, vid),
+        timestamp_to_frame(stop, vid),
+        start,
+        stop,
+        "take knife",
+        "take",
+        0,
+        "knife",
+        4,
+        ("knife",),
+        (4,),
+    )
+
+
+def _dets(k: int) -> FrameDetections:
+    hand = HandDetection(
+        (45.6, 25.6, 91.2, 76.8), 0.9, HandState.PORTABLE_OBJECT, HandSide.RIGHT, (45.6, 0.0)
+    )
+    weak = ObjectDetection((0.0, 0.0, 10.0, 10.0), 0.2)
+    return FrameDetections(k, (hand,), (ObjectDetection((114.0, 25.6, 182.4, 76.8), 0.8), weak))
+
+
+def _make_epic(root, *, bad_row: bool = True):
+    (root / "annotations").mkdir(parents=True)
+    rows = [_narr("P01_01", 0, 0.02, 0.1), _narr("P01_01", 1, 0.05, 0.15), _narr("P01_02", 0, 0.0, 0.1)]
+    path = root / "annotations" / "EPIC_100_train.csv"
+    write_narrations_csv(path, rows)
+    if bad_row:
+        with open(path, "a") as f:
+            f.write(
+                "P01_01_9,P01,P01_01,00:00:01.000,00:00:01.00,00:00:xx,60,70,"
+                "cut,cut,7,knife,4,['knife'],[4]\n"
+            )
+    write_classes_csv(root / "annotations" / "verbs.csv", [(0, "take", ["take", "grab"], "retrieve")])
+    folder = root / "P01" / "rgb_frames" / "P01_01"
+    folder.mkdir(parents=True)
+    for k in range(1, N_FRAMES + 1):
+        cv2.imwrite(str(folder / f"frame_{k:010d}.jpg"), smooth_image(k, *SIZE))
+    write_hoa_pickle(
+        root / "hand-objects" / "P01" / "P01_01.pkl",
+        [encode_frame("P01_01", k, _dets(k), 456, 256) for k in range(1, N_FRAMES + 1)],
+    )
+    return DatasetConfig(
+        root="data", narrations=["annotations/EPIC_100_train.csv"], verb_classes="annotations/verbs.csv"
+    )
+
+
+def test_check_reports_missing_frames_and_malformed_row(tmp_path):
+    config = _make_epic(tmp_path / "data")
+    problems = Dataset(config, tmp_path).check()
+    text = [str(p) for p in problems]
+    assert any(
+        p.line == 5 and p.path.endswith("EPIC_100_train.csv") and "timestamp" in p.reason for p in problems
+    ), text
+    missing = [p for p in problems if "P01_02" in p.reason]
+    assert len(missing) == 1 and missing[0].path.endswith("P01/rgb_frames/P01_02"), text
+    assert "P01_02.tar" in missing[0].reason and "videos/P01_02.MP4" in missing[0].reason
+    assert len(problems) == 2, text
+
+
+def test_check_reports_short_detections_and_late_narration(tmp_path):
+    config = _make_epic(tmp_path / "data", bad_row=False)
+    root = tmp_path / "data"
+    write_hoa_pickle(root / "hand-objects" / "P01" / "P01_01.pkl", [b""] * 5)
+    write_narrations_csv(root / "annotations" / "EPIC_100_train.csv", [_narr("P01_01", 0, 0.02, 1.0)])
+    reasons = [p.reason for p in Dataset(config, tmp_path).check()]
+    assert any("5 detection frames for 12 video frames" in r for r in reasons), reasons
+    assert any("stops at frame 60" in r for r in reasons), reasons
+
+
+def test_frames_detections_and_caching(tmp_path, monkeypatch):
+    config = _make_epic(tmp_path / "data")
+    calls = []
+    real = dataset_mod.read_narrations
+    monkeypatch.setattr(dataset_mod, "read_narrations", lambda p: calls.append(p) or real(p))
+    ds = Dataset(config, tmp_path)
+    assert ds.video_ids() == ["P01_01", "P01_02"]
+    ds.narrations(), ds.video_ids(), ds.participant_of("P01_01")
+    assert len(calls) == 1  # one read, never a rescan per video
+    assert ds.verb_classes().id_of("grab") == 0 and ds.noun_classes() is None
+    frames = ds.frames("P01_01")
+    assert frames is ds.frames("P01_01") and frames.size == SIZE and frames.num_frames == N_FRAMES
+    d = ds.detections("P01_01").get(3)
+    sx, sy = SIZE[0] / 456, SIZE[1] / 256
+    np.testing.assert_allclose(d.hands[0].box, (45.6 * sx, 25.6 * sy, 91.2 * sx, 76.8 * sy), rtol=1e-5)
+    np.testing.assert_allclose(d.hands[0].offset, (45.6 * sx, 0.0), atol=1e-4)
+    assert len(d.objects) == 1  # the 0.2 object is below the 0.5 working threshold
+    assert ds.detections("P01_01").get(N_FRAMES + 1).hands == ()
+
+
+def test_fingerprint_is_stable_across_copies_and_tracks_content(tmp_path):
+    config = _make_epic(tmp_path / "a" / "data")
+    shutil.copytree(tmp_path / "a", tmp_path / "b", copy_function=shutil.copy)  # new mtimes
+    fa = Dataset(config, tmp_path / "a").fingerprint("P01_01")
+    fb = Dataset(config, tmp_path / "b").fingerprint("P01_01")
+    assert fa == fb
+    assert fa["frames"]["kind"] == "rgb_frames" and fa["frames"]["count"] == N_FRAMES
+    assert fa["frames"]["path"] == "P01/rgb_frames/P01_01"
+    write_hoa_pickle(tmp_path / "b" / "data" / "hand-objects" / "P01" / "P01_01.pkl", [b""] * N_FRAMES)
+    fc = Dataset(config, tmp_path / "b").fingerprint("P01_01")
+    assert fc["detections"]["sha256"] != fa["detections"]["sha256"] and fc["frames"] == fa["frames"]
+
+
+def test_generic_jsonl_detections_scale_from_detection_size(tmp_path):
+    root = tmp_path / "data"
+    config = _make_epic(root)
+    write_detections_jsonl(root / "dets" / "P01_01.jsonl", [_dets(2)])
+    generic = config.model_copy(update={"format": "generic", "detections": "dets"})
+    ds = Dataset(generic, tmp_path)
+    d = ds.detections("P01_01").get(2)
+    np.testing.assert_allclose(
+        d.objects[0].box,
+        (114.0 * SIZE[0] / 456, 25.6 * SIZE[1] / 256, 182.4 * SIZE[0] / 456, 76.8 * SIZE[1] / 256),
+        rtol=1e-9,
+    )
+    assert ds.detections("P01_01").get(1) == FrameDetections(1)
+
+
+def test_config_errors(tmp_path):
+    with pytest.raises(pydantic.ValidationError):
+        DatasetConfig(root="x", narrations=[], unknown_field=1)
+    ds = Dataset(DatasetConfig(root="data", narrations=["../../etc/passwd"]), tmp_path)
+    with pytest.raises(ManifestError, match="narrations\\[0\\]"):
+        ds.narrations()
+    assert any("escapes" in p.reason for p in ds.check())
