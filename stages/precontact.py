@@ -24,6 +24,7 @@ from egomine.mining.precontact import (
     box_match_iou,
     candidate_frames,
     chain_disagreement_px,
+    chain_frames,
     masked_homography,
 )
 
@@ -34,7 +35,7 @@ BACKENDS = ("segment",)
 PARAMS = {
     "max_back_s": 2.0,  # how far before contact to look, seconds
     "max_area_ratio": 1.6,  # candidate box area within [1/r, r] of the contact box
-    "max_hand_overlap": 0.05,  # fraction of the candidate box a hand may cover
+    "hand_clearance_px": 3.0,  # no hand box may come this close to the candidate object box
     "max_candidates": 6,  # candidates tried, nearest first
     "features": default_method(),  # surf when the installed OpenCV has it, else sift; or orb
     "ratio": 0.75,
@@ -47,7 +48,8 @@ PARAMS = {
     "max_reproj_px": 3.0,
     "max_scale_change": 2.0,
     "min_box_iou": 0.5,  # contact box carried by H must meet the candidate box
-    "chain_max_frames": 40,  # cross-check against consecutive estimates up to this gap
+    "chain_max_frames": 60,  # cross-check against a chain of estimates up to this gap
+    "chain_links": 4,  # the chain has at most this many links, evenly spaced
     "max_chain_disagreement_px": 4.0,
     "snap_erode_px": 2,
 }
@@ -66,7 +68,7 @@ def run(ctx) -> Outcome:
     frames = dets.load_window(det, "take")
     cf, box_c = con["contact_frame"], tuple(con["object_box"])
     cands = candidate_frames(frames, cf, con["side"], box_c, max_back=round(p.max_back_s * det["frame_rate"]),
-                             max_area_ratio=p.max_area_ratio, max_hand_overlap=p.max_hand_overlap)
+                             max_area_ratio=p.max_area_ratio, hand_clearance_px=p.hand_clearance_px)
     if not cands:
         return skip("object_never_visible", contact_frame=cf, frames_searched=round(p.max_back_s * det["frame_rate"]))
     source = ctx.dataset.frames(ctx.item.data["video_id"])
@@ -86,9 +88,10 @@ def run(ctx) -> Outcome:
             if iou < p.min_box_iou:
                 reason = "object_moved"
         if reason is None and cf - f <= p.chain_max_frames:
-            chain = [source.read(g) for g in range(cf, f - 1, -1)]
+            links = chain_frames(cf, f, p.chain_links)
+            chain = [source.read(g) for g in links]
             masks = [dets.feature_mask(im.shape[:2], [h.box for h in frames[g].hands] if g in frames else [],
-                                       p.hand_margin_px) for g, im in zip(range(cf, f - 1, -1), chain, strict=True)]
+                                       p.hand_margin_px) for g, im in zip(links, chain, strict=True)]
             H_chain, _ = chain_homography(chain, masks, method=p.features, ratio=p.ratio, estimator=p.estimator,
                                           threshold_px=p.threshold_px, seed=ctx.seed)
             last["chain_disagreement_px"] = chain_disagreement_px(est.H, H_chain, box_c)

@@ -132,14 +132,15 @@ def estimate_homography(
     seed: int = 0,
     max_iters: int = 5000,
     confidence: float = 0.999,
-    refine: bool | None = None,
+    refine: bool = True,
 ) -> HomographyEstimate:
     """Robust ``H`` with ``dst ~ H src`` from matched ``(M, 2)`` points; deterministic for a seed.
 
-    ``refine`` (default: on for ransac and pycolmap, off for magsac) re-fits H on the inliers by DLT +
-    Levenberg-Marquardt. Measured on 456x256 synthetic matches with 50-70% outliers, it cuts the
-    median grid error of ransac and pycolmap by 20-55% and does not help MAGSAC++ (whose own
-    sigma-weighted polish is better than a hard-threshold least-squares fit).
+    ``refine`` (default on) re-fits H on the inliers by DLT + Levenberg-Marquardt, kept only if it
+    lowers their mean error. Measured at 456x256: with random outliers (50-70%) it cuts the median grid
+    error of ransac and pycolmap by 20-55% and costs MAGSAC++ up to 20%; with a competing motion (an
+    independently moving region over 35% of the frame, as hands and arms are) it cuts MAGSAC++'s from
+    0.28 to 0.03 px. Structured outliers are what egocentric video has, hence on for all.
     """
     src = np.ascontiguousarray(np.asarray(src, np.float64).reshape(-1, 2))
     dst = np.ascontiguousarray(np.asarray(dst, np.float64).reshape(-1, 2))
@@ -158,7 +159,7 @@ def estimate_homography(
     if H is None or not np.all(np.isfinite(H)) or abs(H[2, 2]) < 1e-12:
         return HomographyEstimate(None, np.zeros(m, bool), m, 0, 0.0, float("inf"), estimator)
     H = _normalise(H)
-    if refine if refine is not None else estimator != "magsac":
+    if refine:
         H = _refine(H, src, dst, threshold_px)
     err = _transfer_errors(H, src, dst)
     inl = err <= threshold_px

@@ -106,7 +106,9 @@ def _grabcut(
         return out
     gc[by1 : by2 + 1, bx1 : bx2 + 1] = cv2.GC_PR_FGD
     if prior is not None:
-        p_small = cv2.resize(prior[cy1:cy2, cx1:cx2].astype(np.uint8), (cw, ch), interpolation=cv2.INTER_NEAREST)
+        p_small = cv2.resize(
+            prior[cy1:cy2, cx1:cx2].astype(np.uint8), (cw, ch), interpolation=cv2.INTER_NEAREST
+        )
         inside = gc == cv2.GC_PR_FGD
         gc[inside & (p_small == 0)] = cv2.GC_PR_BGD
     if not np.isin(gc, (cv2.GC_BGD, cv2.GC_PR_BGD)).any():
@@ -191,7 +193,11 @@ def _geodesic(seed: np.ndarray, ch: np.ndarray, cv: np.ndarray, max_rounds: int 
 
 
 def split_parts(
-    image: np.ndarray, object_mask: np.ndarray, positives: np.ndarray, negatives: np.ndarray, beta: float = 1.0
+    image: np.ndarray,
+    object_mask: np.ndarray,
+    positives: np.ndarray,
+    negatives: np.ndarray,
+    beta: float = 1.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Split ``object_mask`` into the part holding the positive seeds and the part holding the negative.
 

@@ -358,7 +358,7 @@ def propose_grasps(
     normals = np.zeros_like(pts)
     for sel_w in (~is_wall, is_wall):
         if sel_w.sum() >= 3:
-            normals[sel_w] = estimate_normals(pts[sel_w])
+            normals[sel_w] = estimate_normals(pts[sel_w], k=12)
 
     # Orient normals out of the solid: a step along +n should leave it, along -n enter it.
     eps = np.maximum(0.003, 2.0 * pts[:, 2] / K.fx)[:, None]

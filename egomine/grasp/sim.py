@@ -317,6 +317,16 @@ def _part_centre(m: mujoco.MjModel, d: mujoco.MjData, lab: np.ndarray, part: int
     return (d.geom_xpos[ids] * w[:, None]).sum(0) / w.sum()
 
 
+def observe(scene: Scene) -> tuple[mujoco.MjData, np.ndarray, np.ndarray]:
+    """Let the tool settle for 0.5 s; return the sim state, the depth image and its part labels."""
+    m = mujoco.MjModel.from_xml_string(_xml(scene, None, Gripper()))
+    d = mujoco.MjData(m)
+    for _ in range(int(0.5 / _DT)):
+        mujoco.mj_step(m, d)
+    depth, labels = render(m, d, _labels(m, scene.tool))
+    return d, depth, labels
+
+
 def run_trial(
     tool_kind: str,
     seed: int,
@@ -329,12 +339,7 @@ def run_trial(
         raise ValueError(f"mode must be task, baseline or handover, got {mode!r}")
     scene = make_scene(tool_kind, seed)
     details: dict = {"tool": tool_kind, "seed": seed, "mode": mode, "verb": scene.tool.verb}
-    m = mujoco.MjModel.from_xml_string(_xml(scene, None, gripper))
-    d = mujoco.MjData(m)
-    for _ in range(int(0.5 / _DT)):
-        mujoco.mj_step(m, d)
-    lab = _labels(m, scene.tool)
-    depth, labels = render(m, d, lab)
+    d, depth, labels = observe(scene)
     obj = (labels == GRASPABLE) | (labels == FUNCTIONAL)
     if mask_source == "gt":
         grasp_mask, func_mask = labels == GRASPABLE, labels == FUNCTIONAL

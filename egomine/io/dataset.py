@@ -19,7 +19,7 @@ from typing import Literal, Protocol
 import pydantic
 
 from egomine.errors import InputError, ManifestError
-from egomine.io.detections import read_detections_jsonl
+from egomine.io.detections import read_detections_jsonl, threshold_detections
 from egomine.io.ego4d import FhoAction, read_ego4d_narrations, read_fho
 from egomine.io.epic import ClassTable, NarrationTable, read_classes, read_narrations, read_video_info
 from egomine.io.frames import FrameSource, RgbFramesFolder, RgbFramesTar, VideoFile, open_frame_source
@@ -40,7 +40,7 @@ class DatasetConfig(pydantic.BaseModel, extra="forbid"):
     video_info: str | None = None
     frames: Literal["auto", "rgb_frames", "videos"] = "auto"
     detections: str | None = "hand-objects"
-    # Frame size the detections are normalised for (HOA) or given in (jsonl), width x height.
+    # Width x height of the frames jsonl detections are given in (HOA files are normalised: not needed).
     detection_size: tuple[int, int] = (456, 256)
     hand_threshold: float = 0.5
     object_threshold: float = 0.5
@@ -66,14 +66,7 @@ class JsonlDetections:
     ):
         self.path = Path(path)
         raw = read_detections_jsonl(self.path, *given_size, target_size=target_size)
-        self._frames = {
-            k: FrameDetections(
-                k,
-                tuple(h for h in d.hands if h.score >= hand_threshold),
-                tuple(o for o in d.objects if o.score >= object_threshold),
-            )
-            for k, d in raw.items()
-        }
+        self._frames = {k: threshold_detections(d, hand_threshold, object_threshold) for k, d in raw.items()}
 
     def __len__(self) -> int:
         return max(self._frames, default=0)

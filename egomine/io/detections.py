@@ -61,6 +61,17 @@ def scale_detections(d: FrameDetections, sx: float, sy: float) -> FrameDetection
     return FrameDetections(d.frame, hands, objects)
 
 
+def threshold_detections(
+    d: FrameDetections, hand_threshold: float, object_threshold: float
+) -> FrameDetections:
+    """Only the hands and objects scoring at least their threshold (order kept)."""
+    return FrameDetections(
+        d.frame,
+        tuple(h for h in d.hands if h.score >= hand_threshold),
+        tuple(o for o in d.objects if o.score >= object_threshold),
+    )
+
+
 def _enum(cls: type, value: object):
     if isinstance(value, str):
         return cls[value.upper()]

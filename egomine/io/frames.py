@@ -2,10 +2,11 @@
 
 Frame numbers are 1-based and count at the dataset's rate F (EPIC: 60 or 50, see epic.py).
 In a video file frame k is the decoded frame whose presentation time (from the stream start) is
-nearest to ``t = (k - 1) / F``: the extracted JPEGs were made by resampling at rate F with
-frame 1 at t = 0, and nearest-pts is what a rate conversion does (ffmpeg's ``fps`` filter rounds
-to the nearest output slot), so at native 59.94 fps read at F = 60 the same k gives the same image
-for the first ~8 s and at most one native frame apart after that.
+nearest to ``t = (k - 1) / F``. Why: the extracted JPEGs were made by resampling the video at
+rate F with frame 1 at t = 0, and a rate conversion picks the nearest source frame for each
+output slot (ffmpeg's ``fps`` filter rounds to nearest), so the same k names the same image in a
+video and in its rgb_frames. A 59.94 fps video counted at F = 60 repeats one native frame every
+1000 numbers (native index = k - 1 only for the first ~8 s).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import math
 import os
 import re
 import tarfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from fractions import Fraction
 from pathlib import Path
 from typing import Protocol, runtime_checkable
@@ -162,6 +163,9 @@ class VideoFile:
         self._num_frames = max(0, math.floor(duration * self.frame_rate + 1e-6))
         ctx = self._stream.codec_context
         self._size = (ctx.width, ctx.height)
+        # A paused decode and its last two frames, so that reading on forward needs no new seek.
+        self._decoder: Iterator[tuple[float, av.VideoFrame]] | None = None
+        self._kept: list[tuple[float, av.VideoFrame]] = []
 
     @property
     def size(self) -> tuple[int, int]:
@@ -214,23 +218,41 @@ class VideoFile:
                 return
             margin = max(1.0, 2 * margin)
 
+    def _frames_for(self, t: float) -> Iterable[tuple[float, av.VideoFrame]]:
+        """Frames from before ``t`` on: continue the last decode if ``t`` lies just ahead of it, else seek."""
+        kept = self._kept
+        if self._decoder is not None and kept and kept[0][0] <= t <= kept[-1][0] + _RESEEK_GAP_S:
+            yield from kept  # the two frames around where the last window stopped
+        else:
+            self._decoder = iter(self._frames_from(t))
+        # Not ``yield from``: closing this generator must leave the decoder paused, not closed.
+        for item in self._decoder:  # noqa: UP028
+            yield item
+
     def _decode_window(self, ks: list[int]) -> dict[int, np.ndarray]:
         times = [self.time_of(k) for k in ks]
         out: dict[int, np.ndarray] = {}
         prev: tuple[float, av.VideoFrame] | None = None
+        cur: tuple[float, av.VideoFrame] | None = None
         i = 0
         try:
-            for t, f in self._frames_from(times[0]):
-                # Every target before this frame's time is now settled: nearest of prev and this one.
+            for cur in self._frames_for(times[0]):
+                t, f = cur
+                # Every target up to this frame's time is now settled: nearest of prev and this one.
                 while i < len(ks) and times[i] <= t:
                     best = f if prev is None or abs(t - times[i]) < abs(prev[0] - times[i]) else prev[1]
                     out[ks[i]] = best.to_ndarray(format="bgr24")
                     i += 1
                 if i == len(ks):
                     break
-                prev = (t, f)
+                prev = cur
         except av.FFmpegError as e:
+            self._decoder = None
             raise InputError(self.path, f"corrupt video while decoding frame {ks[i]}: {e}") from e
+        if i == len(ks):
+            self._kept = [x for x in (prev, cur) if x is not None]
+            return out
+        self._decoder, self._kept = None, []
         # Targets after the last decoded frame: take it if within one native frame period.
         while i < len(ks) and prev is not None and times[i] - prev[0] <= 1.0 / self.native_fps:
             out[ks[i]] = prev[1].to_ndarray(format="bgr24")

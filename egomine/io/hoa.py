@@ -21,6 +21,7 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import DecodeError
 
 from egomine.errors import InputError
+from egomine.io.detections import threshold_detections
 from egomine.io.paths import atomic_write
 from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection
 
@@ -240,9 +241,5 @@ class HOADetections:
             d = decode_frame(
                 self._items[frame_number - 1], self.width, self.height, path=self.path, index=frame_number - 1
             )
-            self._cache[frame_number] = FrameDetections(
-                frame=frame_number,
-                hands=tuple(h for h in d.hands if h.score >= self.hand_threshold),
-                objects=tuple(o for o in d.objects if o.score >= self.object_threshold),
-            )
+            self._cache[frame_number] = threshold_detections(d, self.hand_threshold, self.object_threshold)
         return self._cache[frame_number]

@@ -19,31 +19,35 @@ from egomine.geometry.homography import (
     project_points,
 )
 from egomine.mining import dets
-from egomine.types import Box, FrameDetections, box_area, box_centre, box_iou
+from egomine.types import Box, FrameDetections, box_area, box_intersection, box_iou
 
 
 def candidate_frames(frames: dict[int, FrameDetections], contact_frame: int, side: int, contact_box: Box,
-                     *, max_back: int, max_area_ratio: float, max_hand_overlap: float) -> list[tuple[int, Box]]:
+                     *, max_back: int, max_area_ratio: float, hand_clearance_px: float,
+                     min_iou: float = 0.2) -> list[tuple[int, Box]]:
     """Frames before contact, nearest first, where the active hand is not in contact and an object
-    box of similar area to the contact box is (almost) free of every hand."""
+    box of similar area overlapping the contact box (IoU >= ``min_iou`` before motion compensation,
+    which ``box_match_iou`` checks after) is clear of every hand box by ``hand_clearance_px``.
+
+    A box clearance, not an overlap fraction: the frame just before contact usually has the hand
+    touching the object already, and a "fully visible" object must have no hand on it at all."""
     out = []
     area = box_area(contact_box)
     for f in range(contact_frame - 1, contact_frame - max_back - 1, -1):
         d = frames.get(f)
-        if d is None or dets.in_contact(dets.hand_of(d, side)):
+        if d is None or not d.objects or dets.in_contact(dets.hand_of(d, side)):
             continue
-        best = None
-        for o in d.objects:
-            ratio = box_area(o.box) / max(area, 1e-6)
-            if not (1 / max_area_ratio <= ratio <= max_area_ratio):
-                continue
-            if any(dets.overlap_fraction(o.box, h.box) > max_hand_overlap for h in d.hands):
-                continue
-            dist = np.hypot(*np.subtract(box_centre(o.box), box_centre(contact_box)))
-            if best is None or dist < best[0]:
-                best = (dist, o.box)
-        if best is not None:
-            out.append((f, best[1]))
+        # The same object first (the box that overlaps the contact box most), then its visibility:
+        # a hidden object must not be replaced by a neighbour that happens to be clear of hands.
+        obj = max(d.objects, key=lambda o: box_iou(o.box, contact_box))
+        if box_iou(obj.box, contact_box) < min_iou:
+            continue
+        ratio = box_area(obj.box) / max(area, 1e-6)
+        if not (1 / max_area_ratio <= ratio <= max_area_ratio):
+            continue
+        if any(box_intersection(obj.box, dets.expand_box(h.box, hand_clearance_px)) for h in d.hands):
+            continue
+        out.append((f, obj.box))
     return out
 
 
@@ -76,6 +80,12 @@ def masked_homography(img_a: np.ndarray, img_b: np.ndarray, box_a: Box, box_b: B
                                    estimator=cfg.estimator, threshold_px=cfg.threshold_px, seed=seed)
     reason, numbers = check_homography(est, box_a, cfg.limits)
     return est, reason, numbers, pa, pb
+
+
+def chain_frames(contact: int, pre: int, links: int) -> list[int]:
+    """At most ``links`` + 1 frames from contact back to pre, evenly spaced (both ends included)."""
+    n = min(links, contact - pre)
+    return sorted({int(round(v)) for v in np.linspace(contact, pre, n + 1)}, reverse=True)
 
 
 def chain_disagreement_px(H_direct: np.ndarray, H_chain: np.ndarray | None, box: Box) -> float:

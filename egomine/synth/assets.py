@@ -8,6 +8,7 @@ axis runs from its graspable end (left) to its functional end (right).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -26,6 +27,11 @@ class Sprite:
     label: np.ndarray  # (h, w) uint8
     grasp_px: tuple[float, float]  # texture point the hand holds
     func_px: tuple[float, float]  # texture point that touches the target
+
+    @cached_property
+    def alpha(self) -> np.ndarray:
+        """Float coverage of the sprite (1 inside, 0 outside), for compositing."""
+        return (self.label > 0).astype(np.float32)
 
     @property
     def size(self) -> tuple[int, int]:
@@ -73,14 +79,14 @@ def wall_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
     img = np.full((h, w, 3), _rand_colour(rng, 150, 235), np.uint8)
     img = _shade(img, rng, 0.03)
     tile = int(rng.integers(14, 22))
-    y1 = h - int(h * rng.uniform(0.3, 0.45))
+    y1 = h - int(h * rng.uniform(0.1, 0.16))
     tc = np.array(_rand_colour(rng, 80, 220))
     for ty in range(y1, h, tile):
         for tx in range(0, w, tile):
             jitter = rng.integers(-18, 19, 3)
             cv2.rectangle(img, (tx + 1, ty + 1), (tx + tile - 2, ty + tile - 2),
                           tuple(int(v) for v in np.clip(tc + jitter, 0, 255)), -1)
-    px, py = int(rng.integers(10, w - 90)), int(rng.integers(5, max(6, y1 - 70)))
+    px, py = int(rng.integers(10, w - 90)), int(rng.integers(max(5, y1 - 110), max(6, y1 - 70)))
     poster = rng.integers(0, 255, (8, 10, 3), dtype=np.uint8)
     img[py:py + 64, px:px + 80] = cv2.resize(poster, (80, 64), interpolation=cv2.INTER_NEAREST)
     return img

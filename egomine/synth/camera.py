@@ -57,8 +57,8 @@ class Trajectory:
 
     @staticmethod
     def sample(rng: np.random.Generator, amp_t: float, amp_r: float) -> Trajectory:
-        C0 = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.50, -0.42), rng.uniform(0.50, 0.58)])
-        target = np.array([rng.uniform(-0.04, 0.04), rng.uniform(0.12, 0.20), 0.0])
+        C0 = np.array([rng.uniform(-0.04, 0.04), rng.uniform(-0.34, -0.28), rng.uniform(0.40, 0.46)])
+        target = np.array([rng.uniform(-0.03, 0.03), rng.uniform(0.13, 0.18), 0.0])
         return Trajectory(C0, target, amp_t, amp_r, rng.uniform(0.15, 0.6, 6), rng.uniform(0, 2 * np.pi, 6))
 
     def pose(self, t: float) -> Pose:

@@ -227,7 +227,7 @@ def _write_truth(root: Path, seg: Segment, frames: list[int], truths: list[Frame
             if box is not None:
                 store[f] = box
     gt.planes = {pl.name: {"origin": pl.origin.tolist(), "e1": pl.e1.tolist(), "e2": pl.e2.tolist(),
-                           "m_per_px": pl.m_per_px} for pl, _ in seg.planes}
+                           "m_per_px": pl.m_per_px} for pl, _, _ in seg.planes}
     (root / GT_DIR / f"{gt.take_narration_id}.json").write_bytes(gt.to_json())
 
 

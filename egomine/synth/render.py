@@ -14,25 +14,50 @@ SIZE = (WIDTH, HEIGHT)
 
 @dataclass(frozen=True)
 class Layer:
-    """A textured planar patch: ``bgr`` and ``label`` (0 = transparent) mapped to the image by H."""
+    """A textured planar patch: ``bgr`` with its coverage ``alpha``, mapped to the image by H."""
 
     bgr: np.ndarray
-    label: np.ndarray
+    alpha: np.ndarray  # float32 coverage in [0, 1], same size as bgr
     H: np.ndarray
+
+
+def _roi(src: np.ndarray, H: np.ndarray) -> tuple[int, int, int, int] | None:
+    """Image rectangle (x0, y0, x1, y1) covering the warped source, or None if it misses the image."""
+    h, w = src.shape[:2]
+    corners = np.array([[[-1, -1], [w, -1], [w, h], [-1, h]]], np.float64)
+    p = cv2.perspectiveTransform(corners, H)[0]
+    x0, y0 = np.floor(p.min(0)).astype(int) - 1
+    x1, y1 = np.ceil(p.max(0)).astype(int) + 2
+    x0, y0, x1, y1 = max(0, x0), max(0, y0), min(WIDTH, x1), min(HEIGHT, y1)
+    return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
+
+
+def _warp(src: np.ndarray, H: np.ndarray, roi: tuple[int, int, int, int], flags: int, **kw) -> np.ndarray:
+    """``src`` warped by H into the image rectangle ``roi`` only (warping small sprites is cheap)."""
+    x0, y0, x1, y1 = roi
+    T = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]])
+    return cv2.warpPerspective(src, T @ H, (x1 - x0, y1 - y0), flags=flags, **kw)
 
 
 def warp_label(label: np.ndarray, H: np.ndarray) -> np.ndarray:
     """Label map of a layer in the image (nearest neighbour: GT masks keep exact label values)."""
-    return cv2.warpPerspective(label, H, SIZE, flags=cv2.INTER_NEAREST, borderValue=0)
+    out = np.zeros((HEIGHT, WIDTH), np.uint8)
+    roi = _roi(label, H)
+    if roi is not None:
+        out[roi[1]:roi[3], roi[0]:roi[2]] = _warp(label, H, roi, cv2.INTER_NEAREST, borderValue=0)
+    return out
 
 
 def composite(canvas: np.ndarray, layer: Layer) -> None:
     """Paint a layer over ``canvas`` (float32 HxWx3) with an anti-aliased alpha edge, in place."""
-    colour = cv2.warpPerspective(layer.bgr, layer.H, SIZE, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    alpha = cv2.warpPerspective((layer.label > 0).astype(np.float32), layer.H, SIZE, flags=cv2.INTER_LINEAR)
-    a = alpha[..., None]
-    canvas *= 1.0 - a
-    canvas += a * colour.astype(np.float32)
+    roi = _roi(layer.alpha, layer.H)
+    if roi is None:
+        return
+    colour = _warp(layer.bgr, layer.H, roi, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    a = _warp(layer.alpha, layer.H, roi, cv2.INTER_LINEAR)[..., None]
+    view = canvas[roi[1]:roi[3], roi[0]:roi[2]]
+    view *= 1.0 - a
+    view += a * colour.astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -44,6 +69,7 @@ class HandPose:
     scale: float  # palm half-length in px
     entry: tuple[float, float]  # where the arm enters the frame (on or beyond the border)
     arm_scale: float = 1.0
+    thumb: float = 1.0  # +1: thumb on the +normal side of the hand axis, -1: the other side
 
 
 def hand_masks(h: HandPose) -> tuple[np.ndarray, np.ndarray]:
@@ -63,8 +89,9 @@ def hand_masks(h: HandPose) -> tuple[np.ndarray, np.ndarray]:
         base = p + 0.7 * s * d + off * s * n
         length = s * (1.0 if k in (1, 2) else 0.8)
         cv2.line(hand, pt(base), pt(base + length * d), 255, max(2, int(0.32 * s)), cv2.LINE_8, 4)
-    thumb = p + 0.1 * s * d + 0.75 * s * n
-    cv2.line(hand, pt(thumb), pt(thumb + 0.7 * s * (d + n) / np.sqrt(2)), 255, max(2, int(0.34 * s)),
+    n_t = n * h.thumb
+    thumb = p + 0.1 * s * d + 0.75 * s * n_t
+    cv2.line(hand, pt(thumb), pt(thumb + 0.7 * s * (d + n_t) / np.sqrt(2)), 255, max(2, int(0.34 * s)),
              cv2.LINE_8, 4)
     wrist = p - 0.8 * s * d
     cv2.line(arm, pt(np.array(h.entry)), pt(wrist), 255, max(3, int(1.3 * s * h.arm_scale)), cv2.LINE_8, 4)
@@ -72,14 +99,19 @@ def hand_masks(h: HandPose) -> tuple[np.ndarray, np.ndarray]:
     return hand, arm
 
 
-def paint_skin(canvas: np.ndarray, mask: np.ndarray, skin: tuple[int, int, int], shade: float) -> None:
-    """Paint skin colour (with soft shading towards the edges) through ``mask``, in place."""
-    m = mask.astype(np.float32) / 255.0
+def paint_skin(canvas: np.ndarray, mask: np.ndarray, skin: tuple[int, int, int]) -> None:
+    """Paint skin colour (darker towards the edges) through ``mask``, in place, within its bounding box."""
+    x, y, w, h = cv2.boundingRect(mask)
+    if w == 0:
+        return
+    x0, y0, x1, y1 = max(0, x - 6), max(0, y - 6), min(WIDTH, x + w + 6), min(HEIGHT, y + h + 6)
+    m = mask[y0:y1, x0:x1].astype(np.float32) / 255.0
     soft = cv2.GaussianBlur(m, (0, 0), 2.0)
-    colour = np.array(skin, np.float32) * (0.75 + 0.25 * soft * shade)[..., None]
+    colour = np.array(skin, np.float32) * (0.75 + 0.25 * soft)[..., None]
     a = cv2.GaussianBlur(m, (0, 0), 0.6)[..., None]
-    canvas *= 1.0 - a
-    canvas += a * colour
+    view = canvas[y0:y1, x0:x1]
+    view *= 1.0 - a
+    view += a * colour
 
 
 def motion_blur(img: np.ndarray, dx: float, dy: float) -> np.ndarray:

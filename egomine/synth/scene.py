@@ -58,10 +58,8 @@ def sprite_plane(sprite: Sprite, centre: np.ndarray, yaw: float, name: str) -> P
 
 def box_of(mask: np.ndarray) -> Box | None:
     """Tight pixel box of a mask (x2, y2 inclusive pixel centres + 1), or None when empty."""
-    ys, xs = np.nonzero(mask)
-    if xs.size == 0:
-        return None
-    return (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
+    x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
+    return (float(x), float(y), float(x + w), float(y + h)) if w > 0 else None
 
 
 @dataclass
@@ -90,7 +88,7 @@ class Segment:
     tool: str
     with_tool_use: bool
     traj: Trajectory
-    planes: list[tuple[Plane, np.ndarray]]  # (plane, texture) back to front
+    planes: list[tuple[Plane, np.ndarray, np.ndarray]]  # (plane, texture, alpha) back to front
     tool_sprite: Sprite
     tool_rest: np.ndarray  # sprite centre on the table
     tool_yaw: float
@@ -113,7 +111,7 @@ class Segment:
 
     # ------------------------------------------------------------ scripted motion
     def plane(self, name: str) -> Plane:
-        for p, _ in self.planes:
+        for p, _, _ in self.planes:
             if p.name == name:
                 return p
         raise KeyError(name)
@@ -160,15 +158,20 @@ class Segment:
         if tau < self.t_enter:
             return None
         centre, yaw = self.tool_pose(tau)
-        grasp = pose.project(self._point(centre, yaw, self.tool_sprite.grasp_px))[0]
+        g_px, f_px = self.tool_sprite.grasp_px, self.tool_sprite.func_px
+        grasp, func = pose.project(np.stack([self._point(centre, yaw, g_px), self._point(centre, yaw, f_px)]))
+        axis = (func - grasp) / (np.linalg.norm(func - grasp) + 1e-9)
+        # At the grasp the fingers wrap across the handle (hand axis perpendicular to the tool, from below)
+        # and the thumb lies on the handle side, so the hand covers the graspable part, not the functional one.
+        across = np.array([axis[1], -axis[0]]) if axis[0] > 0 else np.array([-axis[1], axis[0]])
         start = self.entry + np.array([0.0, 3.0 * self.hand_scale])
         s = smoothstep((tau - self.t_enter) / (self.t_grasp - self.t_enter))
-        palm = start + s * (grasp - start)
-        d = palm - self.entry
+        reach = start + s * (grasp - start)
+        d = (1 - s) * (reach - self.entry) / (np.linalg.norm(reach - self.entry) + 1e-9) + s * across
         d = d / (np.linalg.norm(d) + 1e-9)
-        # Palm centre sits just short of the grasp point, so the hand covers the handle at t_grasp.
-        palm = palm - 0.3 * self.hand_scale * d
-        return HandPose(tuple(palm), tuple(d), self.hand_scale, tuple(self.entry), self.preset.arm_scale)
+        thumb = 1.0 if float(np.dot([-d[1], d[0]], axis)) < 0 else -1.0
+        palm = reach - 0.35 * self.hand_scale * d
+        return HandPose(tuple(palm), tuple(d), self.hand_scale, tuple(self.entry), self.preset.arm_scale, thumb)
 
     def second_hand_pose(self, tau: float) -> HandPose | None:
         if not self.preset.second_hand:
@@ -184,23 +187,23 @@ class Segment:
     def render(self, tau: float, frame_dt: float) -> tuple[np.ndarray, FrameTruth]:
         pose = self.traj.pose(tau)
         canvas = np.zeros((HEIGHT, WIDTH, 3), np.float32)
-        for plane, tex in self.planes:
-            composite(canvas, Layer(tex, np.full(tex.shape[:2], 255, np.uint8), plane.to_image(pose)))
+        for plane, tex, alpha in self.planes:
+            composite(canvas, Layer(tex, alpha, plane.to_image(pose)))
         d_boxes = []
         for sprite, c0, yaw, vel in self.distractors:
             H = sprite_plane(sprite, c0 + vel * min(tau, self.t_grasp), yaw, "d").to_image(pose)
-            composite(canvas, Layer(sprite.bgr, sprite.label, H))
+            composite(canvas, Layer(sprite.bgr, sprite.alpha, H))
             b = box_of(warp_label(sprite.label, H))
             if b is not None:
                 d_boxes.append(b)
         target_mask = None
         if self.target_sprite is not None:
             H = sprite_plane(self.target_sprite, self.target_at(tau), 0.0, "target").to_image(pose)
-            composite(canvas, Layer(self.target_sprite.bgr, self.target_sprite.label, H))
+            composite(canvas, Layer(self.target_sprite.bgr, self.target_sprite.alpha, H))
             target_mask = warp_label(self.target_sprite.label, H) > 0
         centre, yaw = self.tool_pose(tau)
         H_tool = sprite_plane(self.tool_sprite, centre, yaw, "tool").to_image(pose)
-        composite(canvas, Layer(self.tool_sprite.bgr, self.tool_sprite.label, H_tool))
+        composite(canvas, Layer(self.tool_sprite.bgr, self.tool_sprite.alpha, H_tool))
         tool_label = warp_label(self.tool_sprite.label, H_tool)
 
         occluder = np.zeros((HEIGHT, WIDTH), np.uint8)
@@ -210,10 +213,10 @@ class Segment:
             if hp is None:
                 continue
             hmask, amask = hand_masks(hp)
-            paint_skin(canvas, amask, tuple(int(c * 0.92) for c in self.skin), 1.0)
-            paint_skin(canvas, hmask, self.skin, 1.0)
+            paint_skin(canvas, amask, tuple(int(c * 0.92) for c in self.skin))
+            paint_skin(canvas, hmask, self.skin)
             occluder |= hmask | amask
-            b = box_of(hmask) if hmask.sum() >= 30 * 255 else None
+            b = box_of(hmask) if cv2.countNonZero(hmask) >= 30 else None
             if k == 0:
                 second_box = b
             else:
@@ -267,20 +270,20 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
     par = preset.parallax
     traj = Trajectory.sample(rng, preset.cam_translation_m, preset.cam_rotation_deg)
     far = WALL_Y if par > 0 else 1.7
-    tw, th = int(1.6 / TABLE_M_PER_PX), int((far + 0.4) / TABLE_M_PER_PX)
-    table = horizontal_plane("table", -0.8, far, 0.0, TABLE_M_PER_PX)
+    tw, th = int(2.0 / TABLE_M_PER_PX), int((far + 0.3) / TABLE_M_PER_PX)
+    table = horizontal_plane("table", -1.0, far, 0.0, TABLE_M_PER_PX)
     table_tex = table_texture(rng, tw, th)
     yaw = float(np.radians(rng.uniform(60, 150)))
     tool_sprite = make_tool(tool, rng)
-    tool_rest = np.array([rng.uniform(-0.12, 0.06), rng.uniform(0.02, 0.16), 0.0])
-    planes: list[tuple[Plane, np.ndarray]] = []
+    tool_rest = np.array([rng.uniform(-0.08, 0.06), rng.uniform(0.11, 0.19), 0.0])
+    planes: list[tuple[Plane, np.ndarray]] = []  # (plane, texture); alphas added at the end
     if par > 0:
-        wall = Plane("wall", np.array([-0.8, WALL_Y, 0.8]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.004)
-        planes.append((wall, wall_texture(rng, 400, 200)))
+        wall = Plane("wall", np.array([-1.0, WALL_Y, 0.8]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.004)
+        planes.append((wall, wall_texture(rng, 500, 200)))
     planes.append((table, table_tex))
     # Raised chopping board (height scales with the parallax knob), to the left or right of the tool.
     side = -1.0 if tool_rest[0] > -0.03 else 1.0
-    board_c = np.array([tool_rest[0] + side * rng.uniform(0.2, 0.26), rng.uniform(0.15, 0.28), 0.03 * par])
+    board_c = np.array([tool_rest[0] + side * rng.uniform(0.2, 0.25), rng.uniform(0.24, 0.32), 0.03 * par])
     board = horizontal_plane("board", board_c[0] - 0.13, board_c[1] + 0.09, board_c[2], 0.002)
     planes.append((board, board_texture(rng, 130, 90)))
 
@@ -304,7 +307,7 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
     for k in range(preset.distractors):
         sprite = make_object(DISTRACTORS[int(rng.integers(len(DISTRACTORS)))], rng)
         for _ in range(30):  # rejection sampling of a free spot
-            c = np.array([rng.uniform(-0.45, 0.45), rng.uniform(-0.05, 0.45), 0.0])
+            c = np.array([rng.uniform(-0.4, 0.4), rng.uniform(0.0, 0.45), 0.0])
             if all(np.linalg.norm(c[:2] - a[:2]) > r for a, r in avoid):
                 break
         avoid.append((c, 0.09))
@@ -322,10 +325,11 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
     t_end = t_touch + 0.6 if with_tool_use else t_lift + 0.7
     skin = (int(rng.integers(90, 140)), int(rng.integers(130, 170)), int(rng.integers(180, 225)))
     return Segment(
-        preset=preset, tool=tool, with_tool_use=with_tool_use, traj=traj, planes=planes,
+        preset=preset, tool=tool, with_tool_use=with_tool_use, traj=traj,
+        planes=[(pl, tex, np.ones(tex.shape[:2], np.float32)) for pl, tex in planes],
         tool_sprite=tool_sprite, tool_rest=tool_rest, tool_yaw=yaw, target_sprite=target_sprite,
         target_centre=target_centre, target_slide=target_slide, distractors=distractors, skin=skin,
-        hand_scale=float(rng.uniform(13, 16)), entry=np.array([rng.uniform(0.62, 0.85) * WIDTH, HEIGHT + 30.0]),
+        hand_scale=float(rng.uniform(16, 20)), entry=np.array([rng.uniform(0.62, 0.85) * WIDTH, HEIGHT + 30.0]),
         second_entry=np.array([rng.uniform(0.0, 0.2) * WIDTH, HEIGHT + 30.0]),
         second_hover=np.array([rng.uniform(0.15, 0.35) * WIDTH, rng.uniform(0.6, 0.8) * HEIGHT]),
         light_phase=float(rng.uniform(0, 2 * np.pi)), t_enter=t_enter, t_grasp=t_grasp, t_lift=t_lift,

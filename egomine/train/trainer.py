@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -120,13 +121,16 @@ def save_gat(model: GAT, out_dir: Path) -> Path:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
-    save_file(state, str(out_dir / WEIGHTS_FILE), metadata={"format": _FORMAT})
     meta = {
         "format": _FORMAT,
         "config": model.config.to_dict(),
         "backbone_config": model.backbone.config.to_dict(),
     }
-    (out_dir / CONFIG_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True))
+    # Temp files then renames, so an interrupted save never leaves a checkpoint that half-loads.
+    save_file(state, str(out_dir / (WEIGHTS_FILE + ".tmp")), metadata={"format": _FORMAT})
+    (out_dir / (CONFIG_FILE + ".tmp")).write_text(json.dumps(meta, indent=2, sort_keys=True))
+    os.replace(out_dir / (WEIGHTS_FILE + ".tmp"), out_dir / WEIGHTS_FILE)
+    os.replace(out_dir / (CONFIG_FILE + ".tmp"), out_dir / CONFIG_FILE)
     return out_dir
 
 

@@ -33,8 +33,9 @@ def random_homography(h: int, w: int, rng: np.random.Generator, max_shift: float
 
 
 def warp(img: np.ndarray, H: np.ndarray) -> np.ndarray:
-    return cv2.warpPerspective(img, H, (img.shape[1], img.shape[0]), flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_REFLECT)
+    return cv2.warpPerspective(
+        img, H, (img.shape[1], img.shape[0]), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT
+    )
 
 
 def draw_tool(h: int = 256, w: int = 456, seed: int = 0, angle_deg: float = 15.0):
@@ -61,7 +62,7 @@ def draw_tool(h: int = 256, w: int = 456, seed: int = 0, angle_deg: float = 15.0
     blade = blade.astype(bool)
     noise = rng.normal(0, 6, (h, w, 1))
     img = img.astype(np.float32)
-    img[handle] = (np.array([40, 35, 30]) + noise[handle])
-    img[blade] = (np.array([185, 185, 180]) + noise[blade])
+    img[handle] = np.array([40, 35, 30]) + noise[handle]
+    img[blade] = np.array([185, 185, 180]) + noise[blade]
     img = cv2.GaussianBlur(np.clip(img, 0, 255).astype(np.uint8), (3, 3), 0)
     return img, handle, blade

@@ -124,7 +124,9 @@ def test_project_inverse_and_compose(H, G):
     pts = np.random.default_rng(0).uniform(0, 456, (20, 2))
     back = project_points(np.linalg.inv(H), project_points(H, pts))
     assert np.allclose(back, pts, atol=1e-6)
-    assert np.allclose(project_points(compose(H, G), pts), project_points(G, project_points(H, pts)), atol=1e-6)
+    assert np.allclose(
+        project_points(compose(H, G), pts), project_points(G, project_points(H, pts)), atol=1e-6
+    )
 
 
 def test_box_corners_and_error_metric():
@@ -164,3 +166,18 @@ def test_cv2_estimators_are_seeded():
     cv2.randu(np.zeros((10, 10), np.uint8), 0, 255)
     e2 = estimate_homography(src, dst, "ransac", seed=1)
     assert np.array_equal(e1.H, e2.H)
+
+
+@pytest.mark.parametrize("estimator", ["ransac", "magsac", "pycolmap"])
+def test_competing_motion(estimator):
+    # An independently moving textured region (an arm) over the right third: structured outliers.
+    errs = []
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        a, other = texture(seed=seed), texture(seed=1000 + seed)
+        H = random_homography(256, 456, rng)
+        b = warp(a, H)
+        a[:, 296:], b[:, 296:] = other[:, 296:], np.roll(other, 7, axis=0)[:, 296:]
+        est, _, _ = estimate_between(a, b, estimator=estimator)
+        errs.append(homography_error_px(est.H, H, BOX))
+    assert np.median(errs) < 0.5

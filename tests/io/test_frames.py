@@ -80,6 +80,23 @@ def test_video_windows_far_apart_and_out_of_range(tmp_path):
             v.read(k)
 
 
+def test_reading_forward_frame_by_frame_seeks_once(tmp_path):
+    images = [smooth_image(k, 96, 64) for k in range(1, 81)]
+    path = tmp_path / "v.mp4"
+    write_video_mp4(path, images, 59.94)
+    v = VideoFile(path, 60)
+    seeks = []
+    real = v._frames_from
+    v._frames_from = lambda t: seeks.append(t) or real(t)
+    one_by_one = [v.read(k) for k in range(10, 81, 3)]
+    assert len(seeks) == 1
+    fresh = VideoFile(path, 60).read_many(range(10, 81, 3))
+    for k, img in zip(range(10, 81, 3), one_by_one, strict=True):
+        assert np.array_equal(img, fresh[k])
+    v.read(5)  # backwards: a new seek
+    assert len(seeks) == 2
+
+
 def test_frame_rate_maps_frame_numbers_to_time(tmp_path):
     # A 30 fps video counted at F = 60: frame k is t = (k-1)/60, i.e. native frame (k-1)/2.
     images = [smooth_image(k, 64, 64) for k in range(1, 21)]

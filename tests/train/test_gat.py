@@ -74,8 +74,17 @@ class ToolSet(torch.utils.data.Dataset):
         return self.items[i]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    # Tiny models gain nothing from intra-op threads, and they thrash when other tests share the CPUs.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
+def trained(tmp_path_factory, one_thread):
     out = tmp_path_factory.mktemp("gat")
     return train_gat(ToolSet(16), tiny_config(), out, steps=30, batch_size=8, seed=0)
 
@@ -156,7 +165,22 @@ def test_checkpoint_round_trip_gives_identical_outputs(trained, tmp_path):
 def test_fixed_text_embeddings_are_kept_and_not_trained(tmp_path):
     text = torch.randn(2, 16)
     cfg = tiny_config(fixed_embeddings=True, use_depth=False)
-    result = train_gat(ToolSet(4), cfg, tmp_path, steps=2, batch_size=4, text_embeddings=text)
+    result = train_gat(
+        ToolSet(4),
+        cfg,
+        tmp_path,
+        steps=2,
+        batch_size=4,
+        text_embeddings=text,
+        val_dataset=ToolSet(2),
+        val_every=1,
+    )
+    assert [v["step"] for v in result.validation] == [1, 2] and result.validation[0]["tau"] == cfg.tau
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "gat_config.json",
+        "model.safetensors",
+        "train_log.jsonl",
+    ]
     model = load_gat(result.checkpoint)
     assert torch.equal(model.text_embeddings, text)
     assert not any(p is model.text_embeddings for p in model.parameters())

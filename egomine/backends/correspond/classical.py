@@ -72,7 +72,12 @@ class ClassicalCorresponder:
     def _affine(self, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray | None, int]:
         cv2.setRNGSeed(self.seed)
         A, inl = cv2.estimateAffine2D(
-            src, dst, method=cv2.RANSAC, ransacReprojThreshold=self.threshold_px, maxIters=2000, confidence=0.999
+            src,
+            dst,
+            method=cv2.RANSAC,
+            ransacReprojThreshold=self.threshold_px,
+            maxIters=2000,
+            confidence=0.999,
         )
         if A is None or np.linalg.det(A[:, :2]) <= 1e-6:
             return None, 0  # nothing found, or a mirror / collapse
@@ -88,31 +93,41 @@ class ClassicalCorresponder:
         src = fa.points[pairs[:, 0]].astype(np.float64)
         dst = fb.points[pairs[:, 1]].astype(np.float64)
         extra: dict[str, Any] = {"n_matches": len(pairs), "feature_method": self.method}
-        model, method, n_inl = None, "normalised_position", 0
+        model, method, n_inl = None, "", 0
         if len(pairs) >= self.min_inliers:
             est = estimate_homography(src, dst, "magsac", self.threshold_px, seed=self.seed)
             need = max(15, 2 * self.min_inliers)
-            reason, _ = check_homography(est, src_box, HomographyLimits(min_inliers=need, max_scale_change=1e9))
+            reason, _ = check_homography(
+                est, src_box, HomographyLimits(min_inliers=need, max_scale_change=1e9)
+            )
             if reason is None:
-                proj_area = abs(cv2.contourArea(project_points(est.H, box_corners(src_box)).astype(np.float32)))
+                proj_area = abs(
+                    cv2.contourArea(project_points(est.H, box_corners(src_box)).astype(np.float32))
+                )
                 if 1 / 3 <= proj_area / box_area(dst_box) <= 3:
                     model, method, n_inl = est.H, "homography", est.n_inliers
             if model is None:
                 A, n_a = self._affine(src, dst)
                 if A is not None and n_a >= self.min_inliers:
                     model, method, n_inl = A, "affine", n_a
-        if model is None:
+        mapped = None if model is None else project_points(model, np.array([src_point], np.float64))[0]
+        if mapped is None or not np.all(np.isfinite(mapped)):
             point, transposed = normalised_position(src_box, src_point, dst_box)
             extra["transposed"] = transposed
-            return CorrespondResult(point=point, score=_FALLBACK_SCORE, method=method, extra=extra)
-        x, y = project_points(model, np.array([src_point], np.float64))[0]
+            return CorrespondResult(
+                point=point, score=_FALLBACK_SCORE, method="normalised_position", extra=extra
+            )
+        x, y = float(mapped[0]), float(mapped[1])
         snapped = (min(max(x, dst_box[0]), dst_box[2]), min(max(y, dst_box[1]), dst_box[3]))
         extra.update(n_inliers=n_inl, model=model.tolist(), snapped=bool(snapped != (x, y)))
         score = (n_inl / len(pairs)) * min(1.0, n_inl / (3.0 * self.min_inliers))
-        return CorrespondResult(point=(float(snapped[0]), float(snapped[1])), score=float(score), method=method,
-                                extra=extra)
+        return CorrespondResult(
+            point=(float(snapped[0]), float(snapped[1])), score=float(score), method=method, extra=extra
+        )
 
 
-@register("correspond", "classical", description="SIFT/SURF matches in the boxes, robust homography or affine")
+@register(
+    "correspond", "classical", description="SIFT/SURF matches in the boxes, robust homography or affine"
+)
 def make_classical_corresponder(weights: str | None, **config: Any) -> ClassicalCorresponder:
     return ClassicalCorresponder(**config)

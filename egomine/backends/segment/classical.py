@@ -43,7 +43,12 @@ class ClassicalSegmenter:
         self._objects: dict[tuple, tuple[np.ndarray, float]] = {}
 
     def set_image(self, image: np.ndarray) -> None:
-        if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        if (
+            not isinstance(image, np.ndarray)
+            or image.dtype != np.uint8
+            or image.ndim != 3
+            or image.shape[2] != 3
+        ):
             raise ValueError("image must be a uint8 BGR array of shape HxWx3")
         self.image = image
         self._objects = {}
@@ -53,7 +58,12 @@ class ClassicalSegmenter:
         key = (tuple(round(float(v), 3) for v in box), seeds.round(3).tobytes(), negatives.round(3).tobytes())
         if key not in self._objects:
             self._objects[key] = segment_in_box(
-                self.image, box, positives=seeds, negatives=negatives, iters=self.iters, margin_px=self.margin_px
+                self.image,
+                box,
+                positives=seeds,
+                negatives=negatives,
+                iters=self.iters,
+                margin_px=self.margin_px,
             )
         return self._objects[key]
 
