@@ -241,5 +241,7 @@ class HOADetections:
             d = decode_frame(
                 self._items[frame_number - 1], self.width, self.height, path=self.path, index=frame_number - 1
             )
+            # Item order, not the message's frame_number field, defines the frame (item i is frame i+1).
+            d = FrameDetections(frame_number, d.hands, d.objects)
             self._cache[frame_number] = threshold_detections(d, self.hand_threshold, self.object_threshold)
         return self._cache[frame_number]

@@ -1,0 +1,114 @@
+"""``egomine bench`` / ``make bench``: accuracy against synthetic ground truth, and speed.
+
+For each preset it generates a synthetic dataset, mines it with the default configuration and
+with the anchor configuration of the public release (SIFT, ratio 0.7, RANSAC at 4 px, the first
+matching frame, no cross-checks) and with pycolmap's LO-RANSAC, and prints one table per preset.
+Results also go to ``bench-results/bench.json`` and ``bench-results/bench.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from egomine.engine.runner import run_pipeline
+from egomine.evaluate import evaluate_store
+from egomine.manifest import Manifest, parse_manifest
+
+CONFIGS: dict[str, dict] = {
+    "default": {},
+    "pycolmap": {"precontact": {"estimator": "pycolmap"}},
+    "anchor": {"precontact": {"features": "sift", "ratio": 0.7, "estimator": "ransac", "threshold_px": 4.0,
+                              "max_candidates": 1, "chain_max_frames": 0, "min_inliers": 4,
+                              "min_inlier_ratio": 0.0, "max_reproj_px": 1e9, "max_scale_change": 1e9,
+                              "min_box_iou": 0.0, "region_scale": 100.0}},
+}
+
+ROWS = [
+    ("precontact_valid_pct", "pre-contact frame valid (%)", "{:.1f}"),
+    ("homography_median_px", "homography error, median (px)", "{:.2f}"),
+    ("grasp_inside_pct", "grasp points in graspable part (%)", "{:.1f}"),
+    ("functional_inside_pct", "functional point in functional part (%)", "{:.1f}"),
+    ("graspable_iou_median", "graspable mask IoU, median", "{:.3f}"),
+    ("functional_iou_median", "functional mask IoU, median", "{:.3f}"),
+    ("yield_pct", "yield (% reaching a shard)", "{:.1f}"),
+]
+
+
+def bench_manifest(root: Path, preset: str, config: dict, store: Path) -> Manifest:
+    return parse_manifest({
+        "name": f"bench-{preset}", "store": str(store),
+        "dataset": {"root": str(root), "narrations": ["EPIC_100_train.csv"], "verb_classes": "EPIC_100_verb_classes.csv",
+                    "noun_classes": "EPIC_100_noun_classes.csv", "video_info": "EPIC_100_video_info.csv",
+                    "frames": "rgb_frames"},
+        "stages": config,
+    })
+
+
+def bench_preset(out: Path, preset: str, videos: int, per_video: int, workers: int, seed: int) -> dict:
+    from egomine.synth import generate
+
+    root = out / f"data-{preset}"
+    t0 = time.perf_counter()
+    if not (root / "EPIC_100_train.csv").exists():
+        generate(root, preset=preset, seed=seed, n_videos=videos, interactions_per_video=per_video)
+    gen_s = time.perf_counter() - t0
+    result = {"preset": preset, "generate_s": round(gen_s, 1), "configs": {}}
+    for name, config in CONFIGS.items():
+        store = out / f"store-{preset}-{name}"
+        m = bench_manifest(root, preset, config, store)
+        t0 = time.perf_counter()
+        summary = run_pipeline(m, "shard", workers=workers, executor="process" if workers > 1 else "local",
+                               progress=False)
+        wall = time.perf_counter() - t0
+        acc = evaluate_store(m)
+        s = acc.summary()
+        s["interactions_per_min"] = round(60.0 * summary.items / wall, 1) if wall > 0 else None
+        s["wall_s"] = round(wall, 1)
+        s["seconds_per_stage"] = {k: round(v, 3) for k, v in acc.seconds.items()}
+        s["skips"] = dict(acc.skips)
+        result["configs"][name] = s
+    return result
+
+
+def format_result(r: dict) -> str:
+    names = list(r["configs"])
+    lines = [f"### preset `{r['preset']}` ({r['configs'][names[0]]['interactions']} interactions, "
+             f"generated in {r['generate_s']} s)", "",
+             "| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for key, label, fmt in ROWS:
+        lines.append(f"| {label} | " + " | ".join(fmt.format(r["configs"][n][key]) for n in names) + " |")
+    lines.append("| interactions per minute (end to end) | "
+                 + " | ".join(str(r["configs"][n]["interactions_per_min"]) for n in names) + " |")
+    stages = list(r["configs"][names[0]]["seconds_per_stage"])
+    for st in stages:
+        lines.append(f"| s/item `{st}` | " + " | ".join(
+            f"{r['configs'][n]['seconds_per_stage'].get(st, 0):.3f}" for n in names) + " |")
+    lines += ["", "skip reasons: " + "; ".join(
+        f"{n}: " + (", ".join(f"{k} {v}" for k, v in sorted(r["configs"][n]["skips"].items())) or "none")
+        for n in names), ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="egomine bench", description=__doc__)
+    ap.add_argument("--presets", default="easy,hard")
+    ap.add_argument("--videos", type=int, default=10)
+    ap.add_argument("--per-video", type=int, default=5)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--out", default=".egomine/bench")
+    ap.add_argument("--results", default="bench-results")
+    args = ap.parse_args(argv or [])
+    out = Path(args.out)
+    results = [bench_preset(out, p, args.videos, args.per_video, args.workers, args.seed)
+               for p in args.presets.split(",")]
+    text = "\n".join(format_result(r) for r in results)
+    print(text)
+    res = Path(args.results)
+    res.mkdir(parents=True, exist_ok=True)
+    (res / "bench.json").write_text(json.dumps(results, indent=1))
+    (res / "bench.md").write_text(text)
+    return 0
