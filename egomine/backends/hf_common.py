@@ -110,10 +110,20 @@ def load_model(cls_name: str, weights: str | Path | None, capability: str, where
         raise BackendError(
             f"backends.{capability}: transformers {transformers.__version__} has no {cls_name}; upgrade it"
         )
+    field = f"backends.{capability}.weights"
     try:
-        model = cls.from_pretrained(str(path), local_files_only=True)
+        model, info = cls.from_pretrained(str(path), local_files_only=True, output_loading_info=True)
     except (OSError, ValueError, KeyError) as e:
-        raise BackendError(f"backends.{capability}.weights: cannot load {cls_name} from {path}: {e}") from e
+        raise BackendError(f"{field}: cannot load {cls_name} from {path}: {e}") from e
+    # transformers fills parameters a checkpoint lacks with random values and only warns: a folder of
+    # another model (or a truncated one) would silently give a random model, so refuse it here.
+    bad = list(info.get("missing_keys") or []) + [str(k) for k in info.get("mismatched_keys") or []]
+    if bad:
+        model_type = getattr(model.config, "model_type", "?")
+        raise BackendError(
+            f"{field}: {path} (model_type {model_type!r}) does not fit {cls_name}: {len(bad)} parameters "
+            f"missing or mis-shaped, e.g. {', '.join(sorted(bad)[:3])}"
+        )
     return model.to(device=where.device, dtype=where.dtype).eval()
 
 

@@ -291,6 +291,60 @@ def _rotate(v: np.ndarray, axis: np.ndarray, ang: float) -> np.ndarray:
     return v * np.cos(ang) + np.cross(axis, v) * np.sin(ang) + axis * (axis @ v) * (1 - np.cos(ang))
 
 
+def _object_cloud(
+    depth: np.ndarray,
+    K: Intrinsics,
+    obj: np.ndarray,
+    valid: np.ndarray,
+    region: np.ndarray,
+    avoid: np.ndarray,
+    plane: np.ndarray | None,
+    voxel_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, _Scene | _Heightmap]:
+    """Object points with walls, flags (in region, in avoid), outward normals, and its solid model."""
+    pts, px = _backproject_px(depth, K, obj)
+    flags = np.stack([region[px[:, 1], px[:, 0]], avoid[px[:, 1], px[:, 0]]], axis=1)
+    n_wall = 0
+    scene: _Scene | _Heightmap = _Scene(np.where(valid, depth, 0.0), K, obj, plane)
+    if plane is not None:
+        scene = _Heightmap(plane, pts, flags, voxel_m)
+        wall, wall_flags = scene.walls()
+        pts = np.concatenate([pts, wall])
+        flags = np.concatenate([flags, wall_flags])
+        n_wall = len(wall)
+    # Surface and wall normals are estimated apart so the crease between them (where side
+    # contacts are) does not blur into a diagonal normal.
+    is_wall = np.arange(len(pts)) >= len(pts) - n_wall
+    keep = _voxel_keep(pts, voxel_m)
+    pts, flags, is_wall = pts[keep], flags[keep], is_wall[keep]
+    normals = np.zeros_like(pts)
+    for part in (~is_wall, is_wall):
+        if part.sum() >= 3:
+            normals[part] = estimate_normals(pts[part], k=12)
+    # Orient normals out of the solid: a step along +n should leave it, along -n enter it.
+    eps = np.maximum(0.003, 2.0 * pts[:, 2] / K.fx)[:, None]
+    out_p = ~scene.inside(pts + eps * normals)
+    out_m = ~scene.inside(pts - eps * normals)
+    flip = (~out_p & out_m) | ((out_p == out_m) & (np.einsum("ij,ij->i", normals, pts) > 0))
+    normals[flip] *= -1
+    return pts, flags, normals, scene
+
+
+def _cast_through(
+    scene: _Scene | _Heightmap, p1: np.ndarray, n1: np.ndarray, reach: float, step: float, fx: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """March from each contact along -normal through the solid: exit points, and whether there is one."""
+    ts = np.arange(1, int(np.ceil(reach / step)) + 1) * step
+    inside = scene.inside(p1[:, None, :] - ts[None, :, None] * n1[:, None, :])
+    # The ray must enter the solid within a pixel footprint of its start (else the normal is wrong).
+    near = max(2, int(np.ceil(max(0.003, 2.0 * float(p1[:, 2].max()) / fx) / step)) + 1)
+    entered = inside[:, :near].any(1)
+    first_in = inside.argmax(1)
+    gone = ~inside & (np.arange(len(ts))[None, :] > first_in[:, None])
+    t_exit = ts[gone.argmax(1)] - step / 2
+    return p1 - t_exit[:, None] * n1, gone.any(1) & entered
+
+
 def propose_grasps(
     depth: np.ndarray,
     K: Intrinsics,
@@ -305,6 +359,7 @@ def propose_grasps(
     voxel_m: float = 0.002,
     max_grasps: int = 20,
     stats: dict[str, int] | None = None,
+    support_plane: np.ndarray | None = None,
 ) -> list[Grasp]:
     """Ranked collision-free antipodal grasps with both contacts in the region, best first.
 
@@ -314,6 +369,9 @@ def propose_grasps(
     inflated by 1 cm) are checked against the full back-projected scene plus the object's walls.
     Score = 0.4 antipodality + 0.3 centredness in the region + 0.2 clearance + 0.1 approach
     alignment with the preferred direction (towards the support plane, else the view ray).
+    ``support_plane`` (a, b, c, d) with a x + b y + c z + d = 0 in the camera frame, unit normal
+    towards the camera, is fitted by RANSAC to the non-object pixels when not given; without
+    one there is no hidden side to grasp and single-view antipodal pairs are rarely found.
     ``stats``, when given, is filled with how many sampled contacts each check rejected.
     """
     if mode not in _PART_OF_MODE:
@@ -339,34 +397,14 @@ def propose_grasps(
         return []
     scene_pts, _ = _backproject_px(depth, K, valid & ~obj)
     sub = scene_pts[rng.choice(len(scene_pts), size=min(len(scene_pts), 3000), replace=False)]
-    plane = _fit_plane(sub, rng)
-    pts, px = _backproject_px(depth, K, obj)
-    flags = np.stack([region[px[:, 1], px[:, 0]], avoid[px[:, 1], px[:, 0]]], axis=1)
-    n_wall = 0
-    scene: _Scene | _Heightmap = _Scene(np.where(valid, depth, 0.0), K, obj, plane)
-    if plane is not None:
-        scene = _Heightmap(plane, pts, flags, voxel_m)
-        wall, wall_flags = scene.walls()
-        pts = np.concatenate([pts, wall])
-        flags = np.concatenate([flags, wall_flags])
-        n_wall = len(wall)
-    # Surface and wall normals are estimated apart so the crease between them (where side
-    # contacts are) does not blur into a diagonal normal.
-    is_wall = np.arange(len(pts)) >= len(pts) - n_wall
-    keep = _voxel_keep(pts, voxel_m)
-    pts, flags, is_wall = pts[keep], flags[keep], is_wall[keep]
-    normals = np.zeros_like(pts)
-    for sel_w in (~is_wall, is_wall):
-        if sel_w.sum() >= 3:
-            normals[sel_w] = estimate_normals(pts[sel_w], k=12)
-
-    # Orient normals out of the solid: a step along +n should leave it, along -n enter it.
-    eps = np.maximum(0.003, 2.0 * pts[:, 2] / K.fx)[:, None]
-    out_p = ~scene.inside(pts + eps * normals)
-    out_m = ~scene.inside(pts - eps * normals)
-    flip = (~out_p & out_m) | ((out_p == out_m) & (np.einsum("ij,ij->i", normals, pts) > 0))
-    normals[flip] *= -1
-
+    plane = _fit_plane(sub, rng) if support_plane is None else np.asarray(support_plane, dtype=np.float64)
+    if plane is not None and (
+        plane.shape != (4,) or abs(np.linalg.norm(plane[:3]) - 1) > 1e-6 or plane[3] <= 0
+    ):
+        raise ValueError(
+            f"support_plane must be (a, b, c, d) with a unit normal facing the camera, got {plane}"
+        )
+    pts, flags, normals, scene = _object_cloud(depth, K, obj, valid, region, avoid, plane, voxel_m)
     usable = flags[:, 0] & (np.linalg.norm(normals, axis=1) > 0.5)
     if mode != "baseline":
         usable &= ~flags[:, 1]
@@ -375,14 +413,7 @@ def propose_grasps(
         return []
     sel = rng.choice(cand, size=min(n_samples, len(cand)), replace=False)
     p1, n1 = pts[sel], normals[sel]
-    ts = np.arange(1, int(np.ceil((gripper.max_opening_m + 0.01) / voxel_m)) + 1) * voxel_m
-    inside = scene.inside(p1[:, None, :] - ts[None, :, None] * n1[:, None, :])
-    entered = inside[:, : max(2, int(np.ceil(eps.max() / voxel_m)) + 1)].any(1)
-    first_in = inside.argmax(1)
-    gone = ~inside & (np.arange(len(ts))[None, :] > first_in[:, None])
-    has_exit = gone.any(1) & entered
-    t_exit = ts[gone.argmax(1)] - voxel_m / 2
-    guess = p1 - t_exit[:, None] * n1
+    guess, has_exit = _cast_through(scene, p1, n1, gripper.max_opening_m + 0.01, voxel_m, K.fx)
 
     cos_fc = np.cos(np.radians(friction_deg))
     dt = cv2.distanceTransform(region.astype(np.uint8), cv2.DIST_L2, 5)

@@ -212,7 +212,7 @@ def write_hoa_pickle(path: Path, frames: list[bytes]) -> None:
 
 
 class HOADetections:
-    """One video's HOA detections in pixels of a ``width`` x ``height`` frame, decoded lazily per frame."""
+    """One video's HOA detections in pixels of a ``width`` x ``height`` frame, decoded on each ``get``."""
 
     def __init__(
         self, path: Path, width: int, height: int, hand_threshold: float = 0.5, object_threshold: float = 0.5
@@ -228,7 +228,6 @@ class HOADetections:
                 self.path.stem,
             )
         self._items = load_hoa_pickle(self.path)
-        self._cache: dict[int, FrameDetections] = {}
 
     def __len__(self) -> int:
         return len(self._items)
@@ -237,11 +236,10 @@ class HOADetections:
         """Detections of 1-based ``frame_number`` above the thresholds; empty outside the file."""
         if not 1 <= frame_number <= len(self._items):
             return FrameDetections(frame=frame_number)
-        if frame_number not in self._cache:
-            d = decode_frame(
-                self._items[frame_number - 1], self.width, self.height, path=self.path, index=frame_number - 1
-            )
-            # Item order, not the message's frame_number field, defines the frame (item i is frame i+1).
-            d = FrameDetections(frame_number, d.hands, d.objects)
-            self._cache[frame_number] = threshold_detections(d, self.hand_threshold, self.object_threshold)
-        return self._cache[frame_number]
+        # No cache: decoding a frame takes tens of microseconds, and a cache would grow to the video.
+        d = decode_frame(
+            self._items[frame_number - 1], self.width, self.height, path=self.path, index=frame_number - 1
+        )
+        # Item order, not the message's frame_number field, defines the frame (item i is frame i+1).
+        d = FrameDetections(frame_number, d.hands, d.objects)
+        return threshold_detections(d, self.hand_threshold, self.object_threshold)

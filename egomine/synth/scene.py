@@ -170,7 +170,7 @@ class Segment:
         d = (1 - s) * (reach - self.entry) / (np.linalg.norm(reach - self.entry) + 1e-9) + s * across
         d = d / (np.linalg.norm(d) + 1e-9)
         thumb = 1.0 if float(np.dot([-d[1], d[0]], axis)) < 0 else -1.0
-        palm = reach - 0.35 * self.hand_scale * d
+        palm = reach - self.hand_scale * (0.35 * d + 0.3 * s * axis)
         return HandPose(tuple(palm), tuple(d), self.hand_scale, tuple(self.entry), self.preset.arm_scale, thumb)
 
     def second_hand_pose(self, tau: float) -> HandPose | None:

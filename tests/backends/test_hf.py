@@ -51,7 +51,7 @@ def test_factories_check_weights_themselves(tmp_path):
 
 def test_wrong_model_class_in_folder_is_a_backend_error(tmp_path):
     path = str(build_dinov2(tmp_path / "dino"))
-    with pytest.raises(BackendError, match=r"backends\.segment"):
+    with pytest.raises(BackendError, match=r"backends\.segment\.weights.*does not fit SamModel"):
         make_sam(path, device="cpu")
 
 

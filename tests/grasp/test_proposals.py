@@ -139,3 +139,15 @@ def test_deterministic_for_a_seed_and_clear_errors():
     with pytest.raises(ValueError, match="mode"):
         propose_grasps(depth, K, labels > 0, labels == 1, mode="pinch")
     assert propose_grasps(depth, K, labels > 0, np.zeros_like(labels, bool)) == []
+
+
+def test_without_background_the_support_plane_can_be_given():
+    depth, labels = render([HANDLE, blade(0.03, 0.015)])
+    depth[labels == 0] = np.nan  # nothing but the tool is measured: no plane to fit
+    assert isinstance(propose_grasps(depth, K, labels > 0, labels == 1), list)  # no crash, no plane
+    n = _cam_rot().T @ np.array([0.0, 0.0, 1.0])
+    plane = np.append(n, -n @ (_cam_rot().T @ -CAM))
+    grasps = propose_grasps(depth, K, labels > 0, labels == 1, support_plane=plane)
+    assert grasps and all(in_box(to_world(g.contacts[i]), HANDLE) for g in grasps for i in (0, 1))
+    with pytest.raises(ValueError, match="support_plane"):
+        propose_grasps(depth, K, labels > 0, labels == 1, support_plane=-plane)

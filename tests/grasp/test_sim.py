@@ -33,18 +33,15 @@ def test_trials_repeat_exactly_and_a_knife_is_picked_by_its_handle():
 
 
 def test_mask_source_callable_steers_the_grasp():
-    # Swap the masks: "task" mode then grasps the functional part, which is the wrong affordance.
-    def swapped(depth: np.ndarray, obj: np.ndarray, _labels={}) -> tuple[np.ndarray, np.ndarray]:
-        return SWAP[0], SWAP[1]
-
+    # Swapped masks: "task" mode then grasps the functional part, which is the wrong affordance.
     _, _, labels = sim.observe(sim.make_scene("hammer", 2))
-    SWAP[:] = [labels == sim.FUNCTIONAL, labels == sim.GRASPABLE]
+
+    def swapped(depth: np.ndarray, obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return labels == sim.FUNCTIONAL, labels == sim.GRASPABLE
+
     out = sim.run_trial("hammer", 2, "task", mask_source=swapped)
     assert out.details["n_grasps"] > 0
     assert not out.correct_affordance
-
-
-SWAP: list = [None, None]
 
 
 def test_bad_arguments_are_named():

@@ -151,3 +151,28 @@ def test_config_errors(tmp_path):
     with pytest.raises(ManifestError, match="narrations\\[0\\]"):
         ds.narrations()
     assert any("escapes" in p.reason for p in ds.check())
+
+
+def test_ego4d_layout_without_participant_folders(tmp_path):
+    import json
+
+    from egomine.io.frames import VideoFile, write_video_mp4
+
+    uid = "77cc4654-4eec-44c6-af05-dbdf71f9a401"
+    root = tmp_path / "ego4d"
+    (root / "annotations").mkdir(parents=True)
+    entries = [{"timestamp_sec": 0.5, "timestamp_frame": 15, "narration_text": "#C C picks a knife"}]
+    (root / "annotations" / "narration.json").write_text(
+        json.dumps({uid: {"narration_pass_1": {"narrations": entries}}})
+    )
+    write_video_mp4(root / "videos" / f"{uid}.mp4", [smooth_image(k, 64, 48) for k in range(1, 41)], 30.0)
+    write_detections_jsonl(root / "dets" / f"{uid}.jsonl", [_dets(16)])
+    config = DatasetConfig(
+        format="ego4d", root="ego4d", narrations=["annotations/narration.json"], detections="dets"
+    )
+    ds = Dataset(config, tmp_path)
+    assert ds.check() == []
+    assert ds.video_ids() == [uid] and ds.narrations().rows[0].start_frame == 16
+    frames = ds.frames(uid)
+    assert isinstance(frames, VideoFile) and frames.frame_rate == 30.0 and frames.num_frames == 40
+    assert ds.detections(uid).get(16).hands[0].box[0] == pytest.approx(45.6 * 64 / 456)
