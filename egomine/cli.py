@@ -158,13 +158,20 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("rest", nargs=argparse.REMAINDER)
     b.set_defaults(func=cmd_bench)
 
-    for extra in _EXTRA_COMMANDS:
+    for extra in _extra_commands():
         extra(sub)
     return p
 
 
-# Later subsystems (qa, report, review, export, train) add their subcommands here.
-_EXTRA_COMMANDS: list = []
+def _extra_commands() -> list:
+    from egomine.consumers_cli import add_commands as consumers
+
+    out = [consumers]
+    try:
+        from egomine.qa.cli import add_commands as qa
+    except ImportError:  # the QA package is optional at import time only while it is being built
+        qa = None
+    return out + ([qa] if qa else [])
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,7 +12,7 @@ from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.mining.dets import expand_box
 from egomine.quality import factors, quality
-from egomine.shards.index import write_indexed_shards
+from egomine.shards.index import run_index_path, write_indexed_shards
 from egomine.shards.sample import Sample, encode_jpeg, encode_png, make_label_map
 
 NAME = "shard"
@@ -70,12 +70,6 @@ def run(ctx) -> Outcome:
     return ok(meta, blobs, quality=meta["quality"], crop_w=x2 - x1, crop_h=y2 - y1)
 
 
-def shard_dir(run_ctx):
-    return run_ctx.store.root / "shards"
-
-
-def index_path(run_ctx):
-    return shard_dir(run_ctx) / f"index-{run_ctx.manifest.name}.json"
 
 
 def finalize(run_ctx, records) -> None:
@@ -91,6 +85,7 @@ def finalize(run_ctx, records) -> None:
                          attachments={"contact_jpeg": r.blob("contact_jpeg")})
 
     params = run_ctx.params(NAME)
-    index = write_indexed_shards(samples(), shard_dir(run_ctx), samples_per_shard=params.samples_per_shard,
-                                 index_name=index_path(run_ctx).name)
-    log.info("wrote %d samples to %s", len(index), index_path(run_ctx))
+    path = run_index_path(run_ctx.store.root, run_ctx.manifest.name)
+    index = write_indexed_shards(samples(), path.parent, samples_per_shard=params.samples_per_shard,
+                                 index_name=path.name)
+    log.info("wrote %d samples to %s", len(index), path)

@@ -67,7 +67,7 @@ def bench(
     result["seconds_per_trial"] = (time.perf_counter() - t0) / (n_trials * len(modes))
     n_calls, n_grasps, spent = 0, 0, 0.0
     for tool, s in _trial_plan(min(n_trials, 30), seed, None):
-        _, depth, labels = sim.observe(sim.make_scene(tool, s))
+        _, depth, labels = sim.observe(sim.make_scene(tool, s), seed=s)
         obj = (labels == sim.GRASPABLE) | (labels == sim.FUNCTIONAL)
         t1 = time.perf_counter()
         grasps = propose_grasps(depth, sim.INTRINSICS, obj, labels == sim.GRASPABLE, mode="task", seed=s)

@@ -40,6 +40,7 @@ INTRINSICS = Intrinsics(fx=240.0, fy=240.0, cx=127.5, cy=95.5, width=256, height
 PERSON = np.array([0.35, -0.05, 0.30])
 TARGET_HALF = np.array([0.05, 0.05, 0.02])
 GRIP_FORCE_N = 25.0
+DEPTH_NOISE_M = 0.0015
 _DT = 0.002
 
 
@@ -317,13 +318,22 @@ def _part_centre(m: mujoco.MjModel, d: mujoco.MjData, lab: np.ndarray, part: int
     return (d.geom_xpos[ids] * w[:, None]).sum(0) / w.sum()
 
 
-def observe(scene: Scene) -> tuple[mujoco.MjData, np.ndarray, np.ndarray]:
-    """Let the tool settle for 0.5 s; return the sim state, the depth image and its part labels."""
+def observe(
+    scene: Scene, depth_noise_m: float = DEPTH_NOISE_M, seed: int = 0
+) -> tuple[mujoco.MjData, np.ndarray, np.ndarray]:
+    """Let the tool settle for 0.5 s; return the sim state, the depth image and its part labels.
+
+    Depth gets seeded Gaussian noise of ``depth_noise_m`` (a structured-light sensor at 0.6 m is
+    1-2 mm); the labels are exact.
+    """
     m = mujoco.MjModel.from_xml_string(_xml(scene, None, Gripper()))
     d = mujoco.MjData(m)
     for _ in range(int(0.5 / _DT)):
         mujoco.mj_step(m, d)
     depth, labels = render(m, d, _labels(m, scene.tool))
+    if depth_noise_m > 0:
+        noise = np.random.default_rng([seed, 7]).normal(0.0, depth_noise_m, depth.shape)
+        depth = np.where(depth > 0, depth + noise, 0.0)
     return d, depth, labels
 
 
@@ -333,13 +343,14 @@ def run_trial(
     mode: str = "task",
     mask_source: str | MaskSource = "gt",
     gripper: Gripper = Gripper(),
+    depth_noise_m: float = DEPTH_NOISE_M,
 ) -> TrialOutcome:
     """One seeded trial (see the module docstring); deterministic for (tool_kind, seed, mode)."""
     if mode not in ("task", "baseline", "handover"):
         raise ValueError(f"mode must be task, baseline or handover, got {mode!r}")
     scene = make_scene(tool_kind, seed)
     details: dict = {"tool": tool_kind, "seed": seed, "mode": mode, "verb": scene.tool.verb}
-    d, depth, labels = observe(scene)
+    d, depth, labels = observe(scene, depth_noise_m, seed)
     obj = (labels == GRASPABLE) | (labels == FUNCTIONAL)
     if mask_source == "gt":
         grasp_mask, func_mask = labels == GRASPABLE, labels == FUNCTIONAL

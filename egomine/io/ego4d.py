@@ -77,7 +77,13 @@ def read_ego4d_narrations(path: Path) -> NarrationTable:
         if not isinstance(passes, dict):
             continue
         for pass_no in (1, 2):
-            entries = (passes.get(f"narration_pass_{pass_no}") or {}).get("narrations") or []
+            pass_obj = passes.get(f"narration_pass_{pass_no}") or {}
+            entries = pass_obj.get("narrations") if isinstance(pass_obj, dict) else None
+            if not isinstance(entries, list):
+                if pass_obj:
+                    reason = f"{uid}.narration_pass_{pass_no}: expected an object with a 'narrations' list"
+                    table.problems.append(InputProblem(str(path), None, reason))
+                continue
             for k, entry in enumerate(entries):
                 where = f"{uid}.narration_pass_{pass_no}.narrations[{k}]"
                 try:

@@ -148,3 +148,8 @@ def write_indexed_shards(
     index = ShardIndex.from_shards(infos, metas, out_dir)
     index.write(out_dir / index_name)
     return index
+
+
+def run_index_path(store_root: Path, manifest_name: str) -> Path:
+    """Where a manifest's runs keep their shards' index: ``<store>/shards/index-<name>.json``."""
+    return Path(store_root) / "shards" / f"index-{manifest_name}.json"

@@ -3,8 +3,8 @@
 Every accuracy number of egomine comes from here, so this text says exactly what is rendered.
 
 Scene (per interaction segment, numpy + OpenCV only, 456x256 frames at the EPIC rate F)
-    A pinhole camera (f = 300 px) about 0.5 m above a table, looking down ~40 degrees, moves under a
-    smooth head trajectory (sum of slow sinusoids on position and rotation). The static scene is
+    A pinhole camera (f = 300 px) about 0.43 m above a table and 0.3 m in front of the tools, looking
+    down ~50 degrees, moves under a smooth head trajectory (sum of slow sinusoids on position and rotation). The static scene is
     several textured planes: the table (z = 0; wood grain, dense printed speckle for features, two
     plain textureless placemats), a raised chopping board (height 0.03 m x parallax) and a vertical
     back wall (mostly plain paint, a tiled splashback strip, a poster). Every plane gets its own
@@ -24,7 +24,7 @@ Files written under the output root (see FORMATS.md): ``PXX/rgb_frames/PXX_YY/fr
     (every frame 1..last, frame k shows time (k-1)/F), optionally ``PXX/videos/PXX_YY.MP4`` (native
     59.94 or 50 fps, upscaled to ``video_size``), ``EPIC_100_train.csv`` (frames by the real frame
     rule), ``EPIC_100_verb_classes.csv``, ``EPIC_100_noun_classes.csv`` (a subset),
-    ``EPIC_100_video_info.csv``, ``hand-objects/PXX/PXX_YY.pkl`` and ``ground_truth/``. Even video
+    ``EPIC_100_video_info.csv``, ``EPIC_100_frame_counts.csv``, ``hand-objects/PXX/PXX_YY.pkl`` and ``ground_truth/``. Even video
     numbers get EPIC-55 ids (``P02_02``, F = 60), odd ones extension ids (``P01_101``, F = 50).
 
 Narrations: ``take|pick up|grab <tool>`` starting 3-8 frames before the contact frame, and

@@ -12,6 +12,7 @@ from egomine.io.epic import (
     frame_rate_for,
     timestamp_to_frame,
     write_classes_csv,
+    write_frame_counts_csv,
     write_narrations_csv,
     write_video_info_csv,
 )
@@ -90,13 +91,6 @@ def _narration(nid: str, vid: str, pid: str, start_sec: float, stop_sec: float, 
         all_noun_classes=tuple(NOUN_IDS[n] for n in nouns))
 
 
-def _first(frames: list[int], truths: list[FrameTruth], cond) -> int:
-    for f, t in zip(frames, truths, strict=True):
-        if cond(t):
-            return f
-    raise RuntimeError("synthetic hand never touched its tool (generator bug)")
-
-
 def _png(label: np.ndarray) -> bytes:
     return cv2.imencode(".png", label, [cv2.IMWRITE_PNG_COMPRESSION, 9])[1].tobytes()
 
@@ -106,15 +100,17 @@ def _segment_truth(seg: Segment, frames: list[int], truths: list[FrameTruth], F:
     """Contact frames and valid pre-contact frames (definitions in InteractionTruth)."""
     window = round(PRECONTACT_WINDOW_S * F)
     by_frame = dict(zip(frames, truths, strict=True))
-    c = _first(frames, truths, lambda t: t.touching)
+    c = next((f for f, t in zip(frames, truths, strict=True) if t.touching), None)
+    if c is None:
+        raise RuntimeError("synthetic hand never touched its tool (generator bug)")
     pre = [f for f in range(c - window, c) if f in by_frame
            and by_frame[f].tool_fully_visible and by_frame[f].hand_clear]
     if not seg.with_tool_use:
         return c, pre, None, []
     lifted = {f for f, tau in zip(frames, taus, strict=True) if tau > seg.t_lift}
     c2 = next((f for f in frames if f in lifted and by_frame[f].func_on_target), None)
-    if c2 is None:
-        raise RuntimeError("synthetic tool never touched its target (generator bug)")
+    if c2 is None:  # e.g. the target hidden under the second hand: honestly, no tool use to narrate
+        return c, pre, None, []
 
     def ok(f: int) -> bool:
         t = by_frame.get(f)
@@ -206,6 +202,7 @@ def generate(out_root: Path, *, preset: str | Preset = "easy", seed: int = 0, n_
     write_classes_csv(root / "EPIC_100_verb_classes.csv", VERB_CLASSES)
     write_classes_csv(root / "EPIC_100_noun_classes.csv", NOUN_CLASSES)
     write_video_info_csv(root / "EPIC_100_video_info.csv", infos)
+    write_frame_counts_csv(root / "EPIC_100_frame_counts.csv", summary.num_frames)
     return summary
 
 

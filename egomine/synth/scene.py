@@ -71,7 +71,6 @@ class FrameTruth:
     tool_box: Box | None
     target_box: Box | None
     distractor_boxes: list[Box]
-    held: bool
     touching: bool  # hand mask overlaps the tool mask
     tool_fully_visible: bool  # whole tool inside the image and covered by no hand or arm
     hand_clear: bool  # hand mask dilated by 2 px does not touch the tool
@@ -234,7 +233,7 @@ class Segment:
         truth = FrameTruth(
             hand_box=hand_box, second_hand_box=second_box, tool_box=box_of(tool),
             target_box=box_of(target_mask) if target_mask is not None else None,
-            distractor_boxes=d_boxes, held=tau > self.t_grasp,
+            distractor_boxes=d_boxes,
             touching=bool((tool & (hand > 0)).any()),
             tool_fully_visible=inside and not (tool & covered).any(),
             hand_clear=not (tool & (cv2.dilate(hand, np.ones((5, 5), np.uint8)) > 0)).any(),

@@ -11,6 +11,7 @@ import pytest
 from egomine.errors import InputError
 from egomine.io.detections import hand_object
 from egomine.io.epic import read_classes, read_narrations, read_video_info, timestamp_to_frame
+from egomine.io.frames import open_frame_source
 from egomine.io.hoa import HOADetections
 from egomine.synth import PRESETS, generate, get_preset, load_ground_truth
 from egomine.types import HandSide, HandState, box_centre, box_iou
@@ -30,7 +31,8 @@ def easy(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def hard(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("hard")
-    generate(root, preset="hard", seed=0, n_videos=1, interactions_per_video=1)
+    generate(root, preset="hard", seed=0, n_videos=1, interactions_per_video=1, write_video=True,
+             video_size=(W, H))
     return root
 
 
@@ -43,7 +45,7 @@ def test_same_seed_gives_identical_bytes_and_other_seed_differs(easy, tmp_path):
     a, b = _files(easy), _files(tmp_path / "again")
     assert a.keys() == b.keys()
     assert [k for k in a if a[k] != b[k]] == []
-    generate(tmp_path / "other", preset=MARKED, seed=1, **TINY)
+    generate(tmp_path / "other", preset=MARKED, seed=1, n_videos=1, interactions_per_video=1)
     c = _files(tmp_path / "other")
     assert a["P01/rgb_frames/P01_101/frame_0000000001.jpg"] != c["P01/rgb_frames/P01_101/frame_0000000001.jpg"]
     assert a["EPIC_100_train.csv"] != c["EPIC_100_train.csv"]
@@ -183,3 +185,13 @@ def test_bad_arguments_give_clear_errors(tmp_path):
     (tmp_path / "ground_truth" / "P01_101_0.json").write_text("{not json")
     with pytest.raises(InputError, match="P01_101_0.json"):
         load_ground_truth(tmp_path)
+
+
+def test_mp4_frames_agree_with_rgb_frames(hard):
+    video = open_frame_source(hard, "P01", "P01_101", prefer="videos")
+    jpegs = open_frame_source(hard, "P01", "P01_101", prefer="rgb_frames")
+    assert video.size == (W, H) and abs(video.num_frames - jpegs.num_frames) <= 1
+    for k in (1, 40, jpegs.num_frames - 5):
+        same = np.abs(video.read(k).astype(int) - jpegs.read(k).astype(int)).mean()
+        other = np.abs(video.read(k).astype(int) - jpegs.read(k + 5).astype(int)).mean()
+        assert same < 4.0 and same < other

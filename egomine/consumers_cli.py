@@ -1,0 +1,112 @@
+"""``egomine export``, ``egomine train`` and ``egomine eval``: what the trainers eat."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from egomine.errors import EgomineError
+
+
+def _index(m):
+    from egomine.shards.index import ShardIndex, run_index_path
+
+    path = run_index_path(m.store_path, m.name)
+    if not path.exists():
+        raise EgomineError(f"{path}: no shards yet; run `egomine run shard -m {m.path}` first")
+    return ShardIndex.load(path)
+
+
+def _selection(m, args):
+    """Index entries after review decisions and filters, and the provenance that records them."""
+    from egomine.qa.review import decisions
+    from egomine.shards.dataset import select
+
+    index = _index(m)
+    dec = decisions(m.store_path)
+    rejected = {s for s, d in dec.items() if d == "rejected"}
+    entries = select(index, nouns=set(args.nouns) if args.nouns else None, min_quality=args.min_quality,
+                     exclude=rejected)
+    provenance = {"manifest": m.name, "filters": {"nouns": args.nouns, "min_quality": args.min_quality},
+                  "review": {"rejected": sorted(rejected),
+                             "accepted": sorted(s for s, d in dec.items() if d == "accepted")}}
+    return index, entries, provenance
+
+
+def cmd_export(args) -> int:
+    from egomine.export import export_gat, export_locate, export_ooal
+    from egomine.manifest import load_manifest
+
+    m = load_manifest(args.manifest)
+    index, entries, provenance = _selection(m, args)
+    fn = {"gat": export_gat, "ooal": export_ooal, "locate": export_locate}[args.format]
+    summary = fn((index.open_sample(e.sample_id) for e in entries), Path(args.out), provenance=provenance,
+                 overwrite=args.overwrite)
+    state = "unchanged" if summary.unchanged else "written"
+    print(f"{args.format} export {state}: {len(summary.sample_ids)} samples in {summary.out_dir} {summary.counts}")
+    return 0
+
+
+def cmd_train(args) -> int:
+    from egomine.manifest import load_manifest
+    from egomine.shards.dataset import ShardDataset
+    from egomine.train import GATConfig, train_gat
+    from egomine.vocab import AFFORDANCES
+
+    m = load_manifest(args.manifest)
+    index, entries, _ = _selection(m, args)
+    ds = ShardDataset(index, include={e.sample_id for e in entries}, augment=not args.no_augment, seed=args.seed)
+    if args.tiny:
+        backbone = {"tiny_backbone": {"hidden_size": 32, "num_hidden_layers": 2, "num_attention_heads": 2,
+                                      "intermediate_size": 64, "patch_size": 14, "image_size": 112}}
+        size = 112
+    elif args.backbone:
+        backbone, size = {"backbone": args.backbone}, 448
+    else:
+        raise EgomineError("egomine train: give --backbone PATH (a local DINOv2 folder) or --tiny")
+    cfg = GATConfig(affordances=list(AFFORDANCES), image_size=size, flip=args.no_augment, **backbone)
+    res = train_gat(ds, cfg, Path(args.out), steps=args.steps, batch_size=args.batch_size, seed=args.seed,
+                    device=args.device)
+    print(f"checkpoint {res.checkpoint}; loss {res.losses[0]:.3f} -> {res.losses[-1]:.3f}")
+    return 0
+
+
+def cmd_eval(args) -> int:
+    from egomine.train import GatEvalSplit, evaluate_gat, load_gat
+
+    model = load_gat(Path(args.checkpoint))
+    metrics = evaluate_gat(model, GatEvalSplit(Path(args.split), model.config.affordances), args.tau)
+    print(json.dumps(metrics, indent=1, default=float))
+    return 0
+
+
+def add_commands(sub) -> None:
+    def filters(p):
+        p.add_argument("-m", "--manifest", required=True)
+        p.add_argument("--nouns", nargs="+")
+        p.add_argument("--min-quality", type=float)
+
+    e = sub.add_parser("export", help="write shards in the GAT / OOAL / LOCATE trainer layouts")
+    filters(e)
+    e.add_argument("--format", required=True, choices=["gat", "ooal", "locate"])
+    e.add_argument("-o", "--out", required=True)
+    e.add_argument("--overwrite", action="store_true", help="replace a different export in --out")
+    e.set_defaults(func=cmd_export)
+
+    t = sub.add_parser("train", help="train the reference GAT on the manifest's shards")
+    filters(t)
+    t.add_argument("-o", "--out", required=True, help="checkpoint folder")
+    t.add_argument("--backbone", help="local DINOv2 folder (transformers format)")
+    t.add_argument("--tiny", action="store_true", help="a tiny random backbone (smoke runs, no weights)")
+    t.add_argument("--steps", type=int, default=200)
+    t.add_argument("--batch-size", type=int, default=8)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--device", default="cpu")
+    t.add_argument("--no-augment", action="store_true")
+    t.set_defaults(func=cmd_train)
+
+    v = sub.add_parser("eval", help="evaluate a GAT checkpoint on an exported evaluation split")
+    v.add_argument("--checkpoint", required=True)
+    v.add_argument("--split", required=True, help="a GAT export folder (or its eval/ folder)")
+    v.add_argument("--tau", type=float, default=None, help="background threshold (default: the model's)")
+    v.set_defaults(func=cmd_eval)
