@@ -1,7 +1,14 @@
-"""Per-sample quality in [0, 1] from evidence already in the store (no extra computation).
+"""Per-sample quality in [0, 1] from evidence in the store.
 
-Each factor maps one number that the stages recorded to [0, 1]; the quality is their geometric
-mean, so one bad factor (a weak homography, a snapped point, a low mask score) pulls it down.
+Each factor maps one number to [0, 1]. The first group comes from the numbers the stages recorded
+(``factors(pre, seg, cor, contact)`` alone still works, for a store without a ``quality`` stage);
+the second from ``evidence``: checks the ``quality`` stage recomputes from stored data (see
+``egomine.qa.evidence``), which catch what the recorded numbers cannot — a stored homography that
+does not fit its own matches or the images, masks that moved off their prompts, masks that change
+when the same prompts are segmented a few frames away.
+
+``quality`` is a weighted geometric mean, so one bad factor pulls it down hard; recomputed checks
+weigh double because they test the result itself rather than an estimator's self-report.
 """
 
 from __future__ import annotations
@@ -9,31 +16,64 @@ from __future__ import annotations
 import math
 from typing import Any
 
+NEUTRAL = 0.75  # a check that could not be made neither rewards nor condemns
+FLOOR = 0.02  # so a single zero factor does not erase how good everything else is
+WEIGHTS = {"stored_transfer": 2.0, "photometric_agreement": 2.0, "prompts_in_masks": 2.0,
+           "graspable_stability": 2.0, "functional_stability": 2.0}
 
-def _clip(v: float) -> float:
-    return 0.0 if not math.isfinite(v) else min(1.0, max(0.0, v))
+
+def _clip(v: float | None, default: float = NEUTRAL) -> float:
+    if v is None or not math.isfinite(v):
+        return default
+    return min(1.0, max(0.0, float(v)))
 
 
-def factors(pre: dict[str, Any], seg: dict[str, Any], cor: dict[str, Any], contact: dict[str, Any]) -> dict[str, float]:
-    """Named factors, each in [0, 1]; the inputs are the stages' recorded numbers."""
-    chain = pre.get("chain_disagreement_px")
+def _num(d: dict[str, Any], key: str) -> float | None:
+    v = d.get(key)
+    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else None
+
+
+def factors(pre: dict[str, Any], seg: dict[str, Any], cor: dict[str, Any], contact: dict[str, Any],
+            evidence: dict[str, Any] | None = None) -> dict[str, float]:
+    """Named factors, each in [0, 1]. ``pre``, ``seg``, ``contact``: the stages' recorded numbers;
+    ``cor``: the correspond data (or numbers); ``evidence``: the quality stage's recomputed checks."""
+    chain = _num(pre, "chain_disagreement_px")
+    reproj = _num(pre, "reproj_error_px")
     out = {
-        # Many inliers, a high inlier ratio and a low reprojection error mean a trustworthy H.
-        "homography_inliers": _clip(pre.get("n_inliers", 0) / 60.0),
-        "homography_inlier_ratio": _clip(pre.get("inlier_ratio", 0.0) / 0.6),
-        "homography_reprojection": _clip(1.0 - pre.get("reproj_error_px", 3.0) / 4.0),
+        # Saturating: 20 inliers is decent, 60 is plenty.
+        "homography_inliers": 1.0 - math.exp(-(_num(pre, "n_inliers") or 0.0) / 20.0),
+        "homography_inlier_ratio": _clip((_num(pre, "inlier_ratio") or 0.0) / 0.6),
+        "homography_reprojection": _clip(1.0 - (3.0 if reproj is None else reproj) / 4.0),
         # Agreement of the direct estimate with the chain of consecutive frames.
-        "chain_agreement": 0.75 if chain is None else _clip(1.0 - float(chain) / 6.0),
-        # Grasp points that had to be snapped into the object were projected off it.
-        "points_on_object": _clip(1.0 - pre.get("points_snapped", 0) / max(1, contact.get("points", 5))),
-        "contact_points": 1.0 if contact.get("points", 0) >= 3 else 0.5,
-        "graspable_mask_score": _clip(seg.get("graspable_score", 0.0)),
-        "functional_mask_score": _clip(seg.get("functional_score", 0.0)),
-        "correspondence": _clip(cor.get("score", 0.0)) if cor.get("method") != "same_frame" else 0.8,
+        "chain_agreement": NEUTRAL if chain is None else _clip(1.0 - chain / 6.0),
+        "box_match": _clip(((_num(pre, "box_match_iou") or 0.5) - 0.3) / 0.6),
+        "contact_points": 1.0 if (_num(contact, "points") or 0) >= 3 else 0.5,
+        "graspable_mask_score": _clip(_num(seg, "graspable_score"), 0.0),
+        "functional_mask_score": _clip(_num(seg, "functional_score"), 0.0),
+        "correspondence": 0.8 if cor.get("method") == "same_frame" else _clip(_num(cor, "score"), 0.0),
     }
+    ev = evidence or {}
+    if "snap_distance_rel" in ev:
+        # Grasp points come from the hand's contour, so some snapping is normal; snapping across the object is not.
+        out["points_on_object"] = math.exp(-max(0.0, _num(ev, "snap_distance_rel") or 0.0) / 0.4)
+    else:
+        n = max(1.0, _num(contact, "points") or 5.0)
+        out["points_on_object"] = _clip(1.0 - (_num(pre, "points_snapped") or 0.0) / n / 2.0)
+    if evidence is not None:
+        t = _num(ev, "stored_transfer_px")
+        out["stored_transfer"] = 0.0 if t is None or not math.isfinite(t) else _clip(1.0 - t / 4.0)
+        out["photometric_agreement"] = _clip(((_num(ev, "photometric_ncc") or math.nan) - 0.3) / 0.6)
+        out["hand_clearance"] = _clip(1.0 - (_num(ev, "hand_overlap") or 0.0))
+        out["prompts_in_masks"] = _clip(_num(ev, "prompts_in_masks"))
+        out["graspable_stability"] = _clip(_num(ev, "graspable_iou"))
+        out["functional_stability"] = _clip(_num(ev, "functional_iou"))
     return {k: round(v, 4) for k, v in out.items()}
 
 
 def quality(f: dict[str, float]) -> float:
-    vals = [max(1e-3, v) for v in f.values()]
-    return round(math.exp(sum(math.log(v) for v in vals) / len(vals)), 4) if vals else 0.0
+    """Weighted geometric mean of the factors (0 for none)."""
+    if not f:
+        return 0.0
+    wsum = sum(WEIGHTS.get(k, 1.0) for k in f)
+    logs = sum(WEIGHTS.get(k, 1.0) * math.log(max(FLOOR, v)) for k, v in f.items())
+    return round(math.exp(logs / wsum), 4)

@@ -147,6 +147,7 @@ def run_dataset_stage(run: RunContext, spec: StageSpec, force: bool = False) -> 
     key = _key(material)
     rec = None if force else run.store.read_record(spec.name, key)
     if rec is not None:
+        run.store.point_latest(spec.name, DATASET_ITEM, key)
         return rec, True
     ctx = StageContext(run, spec, None, key, params)
     t0 = time.perf_counter()
@@ -173,7 +174,9 @@ def process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
         key = keys[name] = _key(material)
         rec = None if name in force else run.store.read_record(name, key)
         cached = rec is not None
-        if rec is None:
+        if cached:
+            run.store.point_latest(name, item.id, key)
+        else:
             bad = [i for i in spec.inputs if i not in spec.optional and not results[i].ok]
             t0 = time.perf_counter()
             if bad:

@@ -117,7 +117,13 @@ class Store:
         if missing:
             raise RuntimeError(f"record {rec.stage}/{rec.key} names missing objects {missing}")
         atomic_write(self.record_path(rec.stage, rec.key), rec.to_json())
-        atomic_write(self.latest_path(rec.stage, rec.item), json.dumps({"key": rec.key}).encode())
+        self.point_latest(rec.stage, rec.item, rec.key)
+
+    def point_latest(self, stage: str, item: str, key: str) -> None:
+        """Make ``key`` the latest for (stage, item) if it is not: a run killed between a record and
+        its pointer, or a cached result used again, leaves the pointer where the run went."""
+        if self.latest_key(stage, item) != key:
+            atomic_write(self.latest_path(stage, item), json.dumps({"key": key}).encode())
 
     def read_record(self, stage: str, key: str) -> ResultRecord | None:
         path = self.record_path(stage, key)

@@ -1,0 +1,1 @@
+"""Geometry: features, robust homographies, point sampling, mask ops and classical segmentation."""

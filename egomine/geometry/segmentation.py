@@ -197,13 +197,16 @@ def split_parts(
     object_mask: np.ndarray,
     positives: np.ndarray,
     negatives: np.ndarray,
-    beta: float = 1.0,
+    beta: float = 3.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Split ``object_mask`` into the part holding the positive seeds and the part holding the negative.
 
-    Each mask pixel goes to the seed set with the smaller colour-weighted geodesic distance inside
-    the mask (step cost 1 + ``beta`` x Lab colour difference), so the cut follows colour edges between
-    parts. The two parts are disjoint and cover the mask.
+    Each mask pixel goes to the seed set with the smaller geodesic distance inside the mask, with step
+    cost ``1 + beta * (dE / dE_med)^2``: ``dE`` is the Lab colour difference of neighbours (5x5 blur) and
+    ``dE_med`` its median inside the mask, so texture noise costs little and part edges a lot. On a
+    drawn knife (noisy handle and blade, 8 grey levels of noise) this beat a seeded watershed at every
+    contrast tried (min part IoU 0.98 vs 0.63-0.99 at a 20-level contrast). Parts are disjoint and
+    cover the mask.
     """
     image = _check_image(image)
     mask = np.asarray(object_mask, bool)
@@ -215,11 +218,14 @@ def split_parts(
         return mask.copy(), empty
     if len(pos) == 0:
         return empty, mask.copy()
+
     ys, xs = np.nonzero(mask)
     y1, y2, x1, x2 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
     s = min(1.0, float(np.sqrt(_SPLIT_MAX_PIXELS / ((y2 - y1) * (x2 - x1)))))
     size = (max(1, round((x2 - x1) * s)), max(1, round((y2 - y1) * s)))
-    crop = image[y1:y2, x1:x2]
+    py1, px1 = max(0, y1 - 2), max(0, x1 - 2)  # blur with a little real context around the mask
+    lab_full = cv2.cvtColor(cv2.GaussianBlur(image[py1 : y2 + 2, px1 : x2 + 2], (5, 5), 0), cv2.COLOR_BGR2Lab)
+    crop = lab_full[y1 - py1 : y2 - py1, x1 - px1 : x2 - px1]
     m = mask[y1:y2, x1:x2].astype(np.uint8)
     if s < 1:
         crop = cv2.resize(crop, size, interpolation=cv2.INTER_AREA)
@@ -227,12 +233,16 @@ def split_parts(
     m = m.astype(bool)
     if not m.any():
         m = np.ones_like(m)
-    lab = cv2.cvtColor(cv2.GaussianBlur(crop, (3, 3), 0), cv2.COLOR_BGR2Lab).astype(np.float64)
-    block = 1e6  # a finite "wall" outside the mask keeps the cumulative sums free of inf - inf
-    ch = np.zeros(m.shape)
-    cv = np.zeros(m.shape)
-    ch[:, 1:] = 1 + beta * np.linalg.norm(lab[:, 1:] - lab[:, :-1], axis=2) + block * ~(m[:, 1:] & m[:, :-1])
-    cv[1:, :] = 1 + beta * np.linalg.norm(lab[1:] - lab[:-1], axis=2) + block * ~(m[1:] & m[:-1])
+    lab = crop.astype(np.float64)
+    inside_h, inside_v = m[:, 1:] & m[:, :-1], m[1:] & m[:-1]
+    de_h = np.linalg.norm(lab[:, 1:] - lab[:, :-1], axis=2)
+    de_v = np.linalg.norm(lab[1:] - lab[:-1], axis=2)
+    both = np.concatenate([de_h[inside_h], de_v[inside_v]])
+    ref = max(float(np.median(both)) if both.size else 1.0, 1.0)  # >= 1 dE: flat parts stay finite
+    # Capped step costs and a finite wall outside the mask keep the cumulative sums precise in float64.
+    ch, cv = np.zeros(m.shape), np.zeros(m.shape)
+    ch[:, 1:] = 1 + np.minimum(beta * (de_h / ref) ** 2, 1e4) + 1e6 * ~inside_h
+    cv[1:, :] = 1 + np.minimum(beta * (de_v / ref) ** 2, 1e4) + 1e6 * ~inside_v
 
     def seeds(p: np.ndarray) -> np.ndarray:
         q, _ = snap_into_mask((p - [x1, y1]) * s, m, erode_px=1)

@@ -38,7 +38,15 @@ def warp(img: np.ndarray, H: np.ndarray) -> np.ndarray:
     )
 
 
-def draw_tool(h: int = 256, w: int = 456, seed: int = 0, angle_deg: float = 15.0):
+def draw_tool(
+    h: int = 256,
+    w: int = 456,
+    seed: int = 0,
+    angle_deg: float = 15.0,
+    handle_bgr: tuple[int, int, int] = (40, 35, 30),
+    blade_bgr: tuple[int, int, int] = (185, 185, 180),
+    noise: float = 6.0,
+):
     """A knife-like tool on a textured table: dark handle plus grey, slightly textured blade.
 
     Returns the image and the handle and blade masks (bool, disjoint)."""
@@ -60,9 +68,9 @@ def draw_tool(h: int = 256, w: int = 456, seed: int = 0, angle_deg: float = 15.0
     cv2.fillConvexPoly(blade, quad(-20, 110, -14, 14), 1)
     handle = handle.astype(bool) & ~blade.astype(bool)
     blade = blade.astype(bool)
-    noise = rng.normal(0, 6, (h, w, 1))
+    grain = rng.normal(0, noise, (h, w, 3))
     img = img.astype(np.float32)
-    img[handle] = np.array([40, 35, 30]) + noise[handle]
-    img[blade] = np.array([185, 185, 180]) + noise[blade]
+    img[handle] = np.array(handle_bgr) + grain[handle]
+    img[blade] = np.array(blade_bgr) + grain[blade]
     img = cv2.GaussianBlur(np.clip(img, 0, 255).astype(np.uint8), (3, 3), 0)
     return img, handle, blade

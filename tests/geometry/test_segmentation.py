@@ -50,6 +50,14 @@ def test_split_parts_two_part_tool(seed, angle):
     assert np.array_equal(a, a2) and np.array_equal(b, b2)
 
 
+@pytest.mark.parametrize("seed,angle", [(0, 15.0), (1, -30.0), (3, 0.0)])
+def test_split_parts_low_contrast_noisy_tool(seed, angle):
+    # Handle and blade 25 grey levels apart under 10 levels of per-channel noise.
+    img, handle, blade = draw_tool(seed=seed, angle_deg=angle, handle_bgr=(160, 160, 155), noise=10.0)
+    a, b = split_parts(img, handle | blade, _centre(handle), _centre(blade))
+    assert mask_iou(a, handle) >= 0.85 and mask_iou(b, blade) >= 0.85
+
+
 def test_split_parts_edge_cases():
     img, handle, blade = draw_tool()
     tool = handle | blade

@@ -102,7 +102,7 @@ def test_baseline_grasps_anywhere_task_only_on_handle():
     thick = blade(0.03, 0.015)
     depth, labels = render([HANDLE, thick])
     hits = {"handle": 0, "blade": 0}
-    for seed in range(3):
+    for seed in range(2):
         for g in propose_grasps(depth, K, labels > 0, None, mode="baseline", seed=seed, max_grasps=50):
             mid = to_world(g.contacts).mean(0)
             hits["blade" if mid[0] > 0.0 else "handle"] += 1

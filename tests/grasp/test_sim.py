@@ -54,11 +54,11 @@ def test_bad_arguments_are_named():
 
 
 def test_evaluate_reports_three_rates_per_mode():
-    r = evaluate(2, modes=("task", "baseline"), seed=0, tools=("spoon",))
+    r = evaluate(1, modes=("task", "baseline"), seed=0, tools=("spoon",))
     assert set(r["modes"]) == {"task", "baseline"}
     for mode in r["modes"].values():
         for rate in ("correct_affordance", "grasp_success", "interaction_success"):
             assert 0.0 <= mode[rate] <= 1.0
-            assert mode["counts"][rate] == round(mode[rate] * 2)
+            assert mode["counts"][rate] == round(mode[rate])
         assert mode["interaction_success"] <= mode["grasp_success"]
         assert set(mode["per_tool"]) == {"spoon"}

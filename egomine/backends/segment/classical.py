@@ -93,6 +93,7 @@ class ClassicalSegmenter:
         if len(neg) == 0:
             return SegmentResult(mask=obj, score=obj_score, extra={"path": "object"})
         part, _ = split_parts(self.image, obj, pos, neg)
+        # The object score, tempered by how well the part itself stands out (edges, colour).
         score = obj_score * mask_score(self.image, part) ** 0.5 if part.any() else 0.0
         return SegmentResult(
             mask=part,

@@ -1,0 +1,38 @@
+"""Every item's current results for a manifest, as the runner would key them now (read-only)."""
+
+from __future__ import annotations
+
+from egomine.engine.context import Item, RunContext, StageResult
+from egomine.engine.runner import _key, item_upstream, items_from, key_material, run_dataset_stage
+from egomine.engine.stage import StageSpec, discover, topological_order
+from egomine.manifest import Manifest
+
+
+def item_order(specs: dict[str, StageSpec]) -> list[str]:
+    """Item-scope stages in DAG order."""
+    return [n for n in topological_order(specs) if specs[n].scope == "item"]
+
+
+def item_results(run: RunContext, item: Item, order: list[str] | None = None) -> dict[str, StageResult]:
+    """The results in the store under the keys the manifest gives ``item`` now; absent stages are missing."""
+    keys: dict[str, str] = {}
+    out: dict[str, StageResult] = {}
+    for name in order or item_order(run.specs):
+        spec = run.specs[name]
+        keys[name] = _key(key_material(run, spec, item.id, item_upstream(run, spec, item, keys)))
+        rec = run.store.read_record(name, keys[name])
+        if rec is not None:
+            out[name] = StageResult(run.store, rec)
+    return out
+
+
+def manifest_items(manifest: Manifest, specs: dict[str, StageSpec] | None = None) -> tuple[RunContext, list[Item]]:
+    """A run context and the items of the manifest's dataset stage (computing it if it is missing)."""
+    specs = specs or discover()
+    run = RunContext(manifest, specs)
+    sources = [s for s in sorted(specs) if specs[s].scope == "dataset"]
+    items: list[Item] = []
+    for name in sources:
+        rec, _ = run_dataset_stage(run, specs[name])
+        items = items_from(run, rec)
+    return run, items

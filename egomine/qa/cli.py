@@ -1,0 +1,85 @@
+"""``egomine qa``, ``egomine report`` and ``egomine review``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from egomine.errors import EgomineError
+
+
+def _manifest(args):
+    from egomine.manifest import load_manifest
+
+    return load_manifest(args.manifest)
+
+
+def cmd_qa(args) -> int:
+    from egomine.qa.recording import write_recording
+
+    m = _manifest(args)
+    out = write_recording(m, Path(args.out or m.store_path / f"qa-{m.name}.rrd"), items=args.items,
+                          spawn=args.spawn, serve=args.serve)
+    print(f"rerun recording written to {out}  (open it with: rerun {out})")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from egomine.qa.report import write_report
+
+    m = _manifest(args)
+    out = write_report(m, Path(args.out or m.store_path / f"report-{m.name}.html"), seed=args.seed)
+    print(f"report written to {out}")
+    return 0
+
+
+def _qualities(m) -> dict[str, float]:
+    from egomine.shards.index import ShardIndex, run_index_path
+
+    path = run_index_path(m.store_path, m.name)
+    if not path.exists():
+        raise EgomineError(f"{path}: no shards yet; run `egomine run shard -m {m.path}` first")
+    return {e.sample_id: e.quality for e in ShardIndex.load(path)}
+
+
+def cmd_review(args) -> int:
+    from egomine.qa.review import decisions, review, summary
+
+    m = _manifest(args)
+    qualities = _qualities(m)
+    made = review(m.store_path, accept=args.accept or (), reject=args.reject or (), threshold=args.reject_below,
+                  undo=args.undo or (), qualities=qualities)
+    for d in made:
+        print(f"{d.action:<7} {d.sample_id}  ({d.reason})")
+    if args.list:
+        dec = decisions(m.store_path)
+        for sid, q in sorted(qualities.items()):
+            print(f"{sid:<24} quality {q:.4f}  {dec.get(sid, 'unreviewed')}")
+    s = summary(m.store_path, qualities)
+    print(f"{len(qualities)} samples: {s['accepted']} accepted, {s['rejected']} rejected, {s['unreviewed']} unreviewed")
+    return 0
+
+
+def add_commands(sub) -> None:
+    """Add the ``qa``, ``report`` and ``review`` subcommands to an argparse subparsers object."""
+    q = sub.add_parser("qa", help="write a rerun recording (.rrd) of every mining decision")
+    q.add_argument("-m", "--manifest", required=True)
+    q.add_argument("--items", nargs="+", help="item ids or glob patterns (default: all)")
+    q.add_argument("-o", "--out", help="the .rrd file (default: <store>/qa-<manifest name>.rrd)")
+    q.add_argument("--spawn", action="store_true", help="also stream to a newly spawned rerun viewer")
+    q.add_argument("--serve", action="store_true", help="also serve the recording over gRPC for a viewer")
+    q.set_defaults(func=cmd_qa)
+
+    r = sub.add_parser("report", help="write a self-contained HTML report of a run")
+    r.add_argument("-m", "--manifest", required=True)
+    r.add_argument("-o", "--out", help="the .html file (default: <store>/report-<manifest name>.html)")
+    r.add_argument("--seed", type=int, default=0, help="seed of the random gallery")
+    r.set_defaults(func=cmd_report)
+
+    v = sub.add_parser("review", help="accept / reject samples (kept as decisions; shards are never deleted)")
+    v.add_argument("-m", "--manifest", required=True)
+    v.add_argument("--accept", nargs="+", metavar="ID")
+    v.add_argument("--reject", nargs="+", metavar="ID")
+    v.add_argument("--reject-below", type=float, metavar="Q", help="reject unreviewed samples with quality < Q")
+    v.add_argument("--undo", nargs="+", metavar="ID", help="take back the latest decision of these samples")
+    v.add_argument("--list", action="store_true", help="list every sample with its quality and decision")
+    v.set_defaults(func=cmd_review)

@@ -1,0 +1,70 @@
+"""quality: one score in [0, 1] per mined sample, from the stages' numbers and from checks that
+recompute from the stored results: the stored homography on its own matches and on the images,
+the prompts inside their masks, the hands' overlap with the object, and mask stability — the same
+prompts, carried by a fresh homography into neighbouring frames and segmented there, must give the
+same masks once warped back. The shard stage records it in each sample's metadata."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from egomine.engine.outcome import Outcome, ok
+from egomine.geometry.masks import png_to_mask
+from egomine.mining import dets
+from egomine.qa.evidence import mask_stability, photometric_agreement, points_in_masks, stored_transfer_px
+from egomine.quality import factors, quality
+from egomine.types import box_area, box_intersection
+from stages.precontact import _config as homography_config
+
+NAME = "quality"
+VERSION = 1
+INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
+BACKENDS = ("segment",)
+PARAMS = {
+    "neighbour_offsets": [-3, -6],  # frames before the pre-contact frame re-segmented (later ones meet the hand)
+    "hand_clearance_px": 3.0,  # a neighbour whose object a hand box comes this near is not used
+    "prompt_tolerance_px": 2,  # prompts this close outside their mask still count as inside
+}
+
+
+def _hand_overlap(frame_dets, box) -> float:
+    """Largest fraction of the object box covered by one hand box in the pre-contact frame."""
+    if frame_dets is None:
+        return 0.0
+    inter = [box_intersection(box, h.box) for h in frame_dets.hands]
+    return max([box_area(b) / max(box_area(box), 1e-6) for b in inter if b] or [0.0])
+
+
+def run(ctx) -> Outcome:
+    p = ctx.params
+    det, con, pre_r = ctx.inputs["detect"].data, ctx.inputs["contact"], ctx.inputs["precontact"]
+    pre, cor, seg_r = pre_r.data, ctx.inputs["correspond"].data, ctx.inputs["segment"]
+    frames = dets.load_window(det, "take")
+    source = ctx.dataset.frames(ctx.item.data["video_id"])
+    pf, cf, box = pre["precontact_frame"], pre["contact_frame"], tuple(pre["object_box"])
+    H = np.asarray(pre["H_contact_to_pre"], np.float64)
+    masks = (png_to_mask(seg_r.blob("graspable")), png_to_mask(seg_r.blob("functional")))
+    grasp = np.asarray(pre["grasp_points"], np.float64).reshape(-1, 2)
+    func = np.asarray([cor["point"]], np.float64)
+    hands_c = [h.box for h in frames[cf].hands] if cf in frames else []
+    hands_p = [h.box for h in frames[pf].hands] if pf in frames else []
+    moved = np.hypot(*(np.asarray(pre["grasp_points_projected"], np.float64).reshape(-1, 2) - grasp).T)
+    diag = float(np.hypot(box[2] - box[0], box[3] - box[1]))
+    pre_params = ctx.run.params("precontact")
+    stab = mask_stability(source.read, frames, pf, box, masks, grasp, func, ctx.backend("segment"),
+                          homography_config(pre_params), ctx.seed, offsets=p.neighbour_offsets,
+                          hand_clearance_px=p.hand_clearance_px)
+    evidence = {
+        "stored_transfer_px": stored_transfer_px(H, pre["matches_contact"], pre["matches_pre"]),
+        "photometric_ncc": photometric_agreement(source.read(cf), source.read(pf), H, box, hands_c + hands_p,
+                                                 pre_params.region_scale, pre_params.hand_margin_px),
+        "hand_overlap": _hand_overlap(frames.get(pf), box),
+        "prompts_in_masks": points_in_masks(*masks, grasp, func, p.prompt_tolerance_px),
+        "snap_distance_rel": float(np.median(moved)) / max(diag, 1e-6) if len(moved) else 0.0,
+        "graspable_iou": stab["graspable_iou"], "functional_iou": stab["functional_iou"],
+        "neighbours_used": stab["neighbours_used"],
+    }
+    f = factors(pre_r.record.numbers, seg_r.record.numbers, cor, con.record.numbers, evidence)
+    q = quality(f)
+    return ok({"quality": q, "factors": f, "evidence": evidence, "neighbours": stab["neighbours"]},
+              quality=q, **{k: v for k, v in evidence.items()})
