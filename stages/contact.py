@@ -14,7 +14,7 @@ from egomine.mining.contact import contact_points
 from egomine.types import box_intersection
 
 NAME = "contact"
-VERSION = 1
+VERSION = 2
 INPUTS = ("detect",)
 BACKENDS = ("segment",)
 PARAMS = {
@@ -42,7 +42,7 @@ def run(ctx) -> Outcome:
         hand = dets.hand_of(d, side)
         if not dets.in_contact(hand):
             continue
-        obj = dets.contact_object(hand, d.objects)
+        obj = dets.contact_object(hand, d.objects, p.overlap_margin_px)
         if obj is not None:
             break
     else:
@@ -51,7 +51,8 @@ def run(ctx) -> Outcome:
     seg = ctx.backend("segment")
     seg.set_image(image)
     hand_seg = seg.predict(box=hand.box, multimask=True)
-    overlap = dets.expand_box(box_intersection(hand.box, obj.box), p.overlap_margin_px, det["size"])
+    overlap = dets.expand_box(box_intersection(dets.expand_box(hand.box, p.overlap_margin_px), obj.box),
+                             p.overlap_margin_px, det["size"])
     points, path, numbers = contact_points(hand_seg.mask, overlap, n_sample=p.n_sample, n_keep=p.n_keep,
                                            min_points=p.min_contour_points)
     data = {

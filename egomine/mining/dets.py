@@ -69,13 +69,15 @@ def overlap_fraction(a: Box, b: Box) -> float:
     return box_area(inter) / max(1e-6, min(box_area(a), box_area(b)))
 
 
-def contact_object(hand: HandDetection, objects: Sequence[ObjectDetection]) -> ObjectDetection | None:
-    """The hand's object (offset rule) if it overlaps the hand; else the most-overlapping object."""
+def contact_object(hand: HandDetection, objects: Sequence[ObjectDetection],
+                   margin_px: float = 0.0) -> ObjectDetection | None:
+    """The hand's object by the detector's offset rule, if its box meets the hand box grown by
+    ``margin_px`` (box jitter of a pixel or two must not lose a real contact). Never another
+    object that merely overlaps: that would mine a neighbour of the tool."""
     obj = hand_object(hand, objects)
-    if obj is not None and box_intersection(hand.box, obj.box) is not None:
+    if obj is not None and box_intersection(expand_box(hand.box, margin_px), obj.box) is not None:
         return obj
-    touching = [o for o in objects if box_intersection(hand.box, o.box) is not None]
-    return max(touching, key=lambda o: overlap_fraction(hand.box, o.box)) if touching else None
+    return None
 
 
 def vote_active_side(frames: Iterable[FrameDetections], portable_weight: float,

@@ -18,8 +18,14 @@ def cmd_qa(args) -> int:
 
     m = _manifest(args)
     out = write_recording(m, Path(args.out or m.store_path / f"qa-{m.name}.rrd"), items=args.items,
-                          spawn=args.spawn, serve=args.serve)
+                          spawn=args.spawn, serve=args.serve, stride=args.stride)
     print(f"rerun recording written to {out}  (open it with: rerun {out})")
+    if args.serve:
+        import time
+
+        print("serving on rerun+http://localhost:9876/proxy; Ctrl-C to stop")
+        while True:
+            time.sleep(3600)
     return 0
 
 
@@ -67,6 +73,7 @@ def add_commands(sub) -> None:
     q.add_argument("-o", "--out", help="the .rrd file (default: <store>/qa-<manifest name>.rrd)")
     q.add_argument("--spawn", action="store_true", help="also stream to a newly spawned rerun viewer")
     q.add_argument("--serve", action="store_true", help="also serve the recording over gRPC for a viewer")
+    q.add_argument("--stride", type=int, default=1, help="log every n-th window frame (key frames always)")
     q.set_defaults(func=cmd_qa)
 
     r = sub.add_parser("report", help="write a self-contained HTML report of a run")

@@ -16,7 +16,7 @@ Entity layout (``<id>`` is the item id; the timeline ``frame`` is the source's o
     item/<id>/status                   a text document: each stage's status, reason and numbers
 
 The annotation context (class ids and colours of the masks) is logged once, static, at the root.
-No wall-clock time is logged, so the same store gives the same recording.
+No wall-clock time is logged: ``frame`` is the only timeline.
 """
 
 from __future__ import annotations

@@ -51,15 +51,15 @@ def _shade(bgr: np.ndarray, rng: np.random.Generator, amount: float) -> np.ndarr
     return np.clip(out, 0, 255).astype(np.uint8)
 
 
-def table_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
-    """Wood-like table with dense speckle and printed blobs (feature rich) and two plain placemats."""
+def table_texture(rng: np.random.Generator, w: int, h: int, speckle: float = 1.0) -> np.ndarray:
+    """Wood-like table with printed blobs and strokes (``speckle`` scales their density) and two plain placemats."""
     base = np.array(_rand_colour(rng, 70, 190), np.float32)
     x = np.arange(w, dtype=np.float32)[None, :]
     y = np.arange(h, dtype=np.float32)[:, None]
     grain = np.sin(y * rng.uniform(0.15, 0.3) + 3 * np.sin(x * 0.01 + rng.uniform(0, 6)))
     img = base[None, None, :] * (0.85 + 0.12 * grain)[..., None]
     img = np.clip(img + rng.normal(0, 14, (h, w, 1)), 0, 255).astype(np.uint8)
-    for _ in range(w * h // 900):  # printed pattern: small blobs and strokes of random colour
+    for _ in range(int(speckle * w * h / 900)):  # printed pattern: small blobs and strokes of random colour
         c = (int(rng.integers(0, w)), int(rng.integers(0, h)))
         col = _rand_colour(rng, 0, 255)
         if rng.random() < 0.6:

@@ -26,8 +26,10 @@ class Preset:
     jpeg_quality: int = 95
     # Scene: number of distractor objects on the table; camera motion (metres of translation and
     # degrees of rotation amplitude); parallax scale (1 = the default depth spread: raised board,
-    # back wall and a shelf; 0 = everything on the table plane).
+    # back wall and a raised tray; 0 = everything on the table plane).
     distractors: int = 2
+    # Density of printed speckle on the table (1 = feature rich; real worktops are often plainer).
+    table_speckle: float = 1.0
     cam_translation_m: float = 0.02
     cam_rotation_deg: float = 1.5
     parallax: float = 1.0
@@ -56,7 +58,7 @@ PRESETS: dict[str, Preset] = {
     "easy": Preset(name="easy"),
     "hard": Preset(
         name="hard", det_jitter_px=4.0, hand_dropout=0.05, object_dropout=0.08, state_flicker=0.25,
-        blur_per_px=3.0, blur_min_px=1.5, light_drift=0.12, jpeg_quality=75, distractors=5,
+        blur_per_px=3.0, blur_min_px=1.5, light_drift=0.12, jpeg_quality=75, distractors=5, table_speckle=0.2,
         cam_translation_m=0.05, cam_rotation_deg=4.0, parallax=2.0, slide_speed_mps=0.12,
         target_slide_mps=0.04, arm_scale=1.6, second_hand=True),
 }

@@ -271,7 +271,7 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
     far = WALL_Y if par > 0 else 1.7
     tw, th = int(2.0 / TABLE_M_PER_PX), int((far + 0.3) / TABLE_M_PER_PX)
     table = horizontal_plane("table", -1.0, far, 0.0, TABLE_M_PER_PX)
-    table_tex = table_texture(rng, tw, th)
+    table_tex = table_texture(rng, tw, th, preset.table_speckle)
     yaw = float(np.radians(rng.uniform(60, 150)))
     tool_sprite = make_tool(tool, rng)
     tool_rest = np.array([rng.uniform(-0.08, 0.06), rng.uniform(0.11, 0.19), 0.0])
@@ -285,6 +285,10 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
     board_c = np.array([tool_rest[0] + side * rng.uniform(0.2, 0.25), rng.uniform(0.24, 0.32), 0.03 * par])
     board = horizontal_plane("board", board_c[0] - 0.13, board_c[1] + 0.09, board_c[2], 0.002)
     planes.append((board, board_texture(rng, 130, 90)))
+    # A raised tray with a busy printed surface on the other side of the tool: features off the table plane.
+    tray_c = np.array([tool_rest[0] - side * rng.uniform(0.2, 0.26), rng.uniform(0.22, 0.34), 0.05 * par])
+    tray = horizontal_plane("tray", tray_c[0] - 0.12, tray_c[1] + 0.08, tray_c[2], 0.002)
+    planes.append((tray, table_texture(rng, 120, 80, 2.0)))
 
     verb, _, tnoun, _, on_board = TOOL_USE[tool]
     target_sprite = target_centre = None
@@ -302,7 +306,7 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
         cv2.circle(table_tex, (int(round(uv[0])), int(round(uv[1]))), 5, (0, 0, 255), -1)
 
     distractors = []
-    avoid = [(tool_rest, 0.15), (board_c, 0.17)] + ([(target_centre, 0.1)] if target_centre is not None else [])
+    avoid = [(tool_rest, 0.15), (board_c, 0.17), (tray_c, 0.16)] + ([(target_centre, 0.1)] if target_centre is not None else [])
     for k in range(preset.distractors):
         sprite = make_object(DISTRACTORS[int(rng.integers(len(DISTRACTORS)))], rng)
         for _ in range(30):  # rejection sampling of a free spot

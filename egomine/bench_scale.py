@@ -1,0 +1,176 @@
+"""``egomine bench --scale``: how the engine scales on this machine.
+
+Measures, on synthetic data replicated to many items (the narrations of one generated dataset
+copied under new ids, the frames hard-linked, so every copy is a real item with real work):
+
+- the no-op re-run time per 1,000 cached items (every stage a cache hit);
+- throughput with 1 worker (in-process), 2 worker processes, and Ray with 2 actors;
+- peak memory (RSS of the run's process) for 1x and 10x the items, to show it does not grow.
+
+Every run is a child process, so peak RSS is that run's alone and imports are counted in wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+NARRATIONS = "EPIC_100_train.csv"
+
+
+def replicate(base: Path, out: Path, copies: int, *, beyond_video: bool = False) -> Path:
+    """A dataset at ``out`` whose narrations are ``copies`` copies of ``base``'s under new ids.
+
+    Files are hard links (no symlinks: dataset paths must resolve inside the root). With
+    ``beyond_video`` every copy points past the video's last frame, so an item fails fast in
+    ``detect``: cheap items whose records still fill every stage, for the no-op measurement."""
+    if out.exists():
+        shutil.rmtree(out)
+    shutil.copytree(base, out, copy_function=os.link)
+    os.unlink(out / NARRATIONS)
+    with open(base / NARRATIONS, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    for c in range(copies):
+        for r in rows:
+            video, _, n = r["narration_id"].rpartition("_")
+            r2 = dict(r, narration_id=f"{video}_{int(n) + 1000 * c}")
+            if beyond_video:
+                r2["start_frame"], r2["stop_frame"] = str(10**7), str(10**7 + 50)
+            w.writerow(r2)
+    (out / NARRATIONS).write_text(buf.getvalue())
+    return out
+
+
+def _child(root: Path, store: Path, executor: str, workers: int) -> dict:
+    """Run the pipeline in a child process; its wall time, peak RSS and item count."""
+    cmd = [sys.executable, "-m", "egomine.bench_scale", "--child", str(root), str(store), executor, str(workers)]
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    out, err = p.communicate()
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"scale bench child failed ({' '.join(cmd)}):\n{err.decode()[-2000:]}")
+    res = json.loads(out.decode().strip().splitlines()[-1])
+    return {**res, "wall_s": round(wall, 2)}
+
+
+def _child_main(root: str, store: str, executor: str, workers: int) -> None:
+    import resource
+
+    from egomine.bench import bench_manifest
+    from egomine.engine.runner import run_pipeline
+
+    m = bench_manifest(Path(root), "scale", {}, Path(store))
+    t0 = time.perf_counter()
+    s = run_pipeline(m, "shard", executor=executor, workers=workers, progress=False)
+    print(json.dumps({"items": s.items, "executed": s.executed, "run_s": round(time.perf_counter() - t0, 2),
+                      "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}))
+
+
+def _has_ray() -> bool:
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_copies: int = 4,
+                    noop_copies: int = 333, ray: bool = True, seed: int = 0) -> dict:
+    """Measure no-op re-runs, throughput and memory vs items; returns the numbers as a dict."""
+    from egomine.synth import generate
+
+    own = out is None
+    out = Path(tempfile.mkdtemp(prefix="egomine-scale-")) if own else Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        base = out / "base"
+        if not (base / NARRATIONS).exists():
+            generate(base, preset="easy", seed=seed, n_videos=1, interactions_per_video=3)
+        res: dict = {"cpus": os.cpu_count()}
+
+        # Memory vs item count: one process, 1x and `copies`x the items.
+        mem = {}
+        for k in (1, copies):
+            r = _child(replicate(base, out / f"x{k}", k), out / f"store-x{k}", "local", 1)
+            mem[k] = r
+        res["memory"] = {f"x{k}": {"items": r["items"], "peak_rss_mb": r["peak_rss_mb"], "run_s": r["run_s"]}
+                         for k, r in mem.items()}
+        res["memory"]["growth"] = round(mem[copies]["peak_rss_mb"] / mem[1]["peak_rss_mb"], 3)
+
+        # Throughput, fresh store for each executor.
+        root = replicate(base, out / "tp", throughput_copies)
+        runs = {"local-1": ("local", 1), "process-2": ("process", 2)}
+        if ray and _has_ray():
+            runs["ray-2"] = ("ray", 2)
+        res["throughput"] = {}
+        for name, (kind, w) in runs.items():
+            r = _child(root, out / f"store-tp-{name}", kind, w)
+            res["throughput"][name] = {"items": r["items"], "wall_s": r["wall_s"], "run_s": r["run_s"],
+                                       "items_per_min": round(60 * r["items"] / r["run_s"], 1)}
+
+        # No-op re-run: cheap items first computed, then re-run with every stage cached.
+        noop = replicate(base, out / "noop", noop_copies, beyond_video=True)
+        _child(noop, out / "store-noop", "local", 1)
+        big = _child(noop, out / "store-noop", "local", 1)
+        small = _child(out / "x1", out / "store-x1", "local", 1)
+        per_item = max(big["run_s"] - small["run_s"], 0.0) / max(big["items"] - small["items"], 1)
+        res["noop"] = {"items": big["items"], "run_s": big["run_s"], "executed": big["executed"],
+                       "fixed_s": small["run_s"], "s_per_1000_items": round(1000 * per_item, 2)}
+        ok_rerun = _child(out / f"x{copies}", out / f"store-x{copies}", "local", 1)
+        res["noop"]["real_items"] = {"items": ok_rerun["items"], "run_s": ok_rerun["run_s"],
+                                     "executed": ok_rerun["executed"]}
+        return res
+    finally:
+        if own:
+            shutil.rmtree(out, ignore_errors=True)
+
+
+def format_scale(res: dict) -> str:
+    m, n = res["memory"], res["noop"]
+    lines = ["| measurement | value |", "|---|---|"]
+    for k, v in m.items():
+        if k != "growth":
+            lines.append(f"| peak RSS, {v['items']} items, 1 process | {v['peak_rss_mb']:.0f} MB ({v['run_s']} s) |")
+    lines.append(f"| peak RSS growth for {list(m)[1]} items | x{m['growth']} |")
+    for k, v in res["throughput"].items():
+        lines.append(f"| throughput {k} | {v['items_per_min']} items/min ({v['items']} items, {v['run_s']} s) |")
+    lines.append(f"| no-op re-run per 1,000 cached items | {n['s_per_1000_items']} s "
+                 f"({n['items']} items in {n['run_s']} s, fixed cost {n['fixed_s']} s) |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="egomine bench --scale")
+    ap.add_argument("--child", nargs=4, metavar=("ROOT", "STORE", "EXECUTOR", "WORKERS"), help=argparse.SUPPRESS)
+    ap.add_argument("--out", help="keep the data and stores here (default: a temporary folder)")
+    ap.add_argument("--copies", type=int, default=10)
+    ap.add_argument("--no-ray", action="store_true")
+    ap.add_argument("--results", default="bench-results", help="folder for scale.json and scale.md")
+    a = ap.parse_args(argv)
+    if a.child:
+        _child_main(a.child[0], a.child[1], a.child[2], int(a.child[3]))
+        return 0
+    res = run_scale_bench(Path(a.out) if a.out else None, copies=a.copies, ray=not a.no_ray)
+    results = Path(a.results)
+    results.mkdir(parents=True, exist_ok=True)
+    (results / "scale.json").write_text(json.dumps(res, indent=1))
+    (results / "scale.md").write_text(format_scale(res) + "\n")
+    print(format_scale(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
