@@ -121,11 +121,14 @@ def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_cop
             res["throughput"][name] = {"items": r["items"], "wall_s": r["wall_s"], "run_s": r["run_s"],
                                        "items_per_min": round(60 * r["items"] / r["run_s"], 1)}
 
-        # No-op re-run: cheap items first computed, then re-run with every stage cached.
-        noop = replicate(base, out / "noop", noop_copies, beyond_video=True)
-        _child(noop, out / "store-noop", "local", 1)
-        big = _child(noop, out / "store-noop", "local", 1)
-        small = _child(out / "x1", out / "store-x1", "local", 1)
+        # No-op re-run: cheap items are computed once, then re-run with every stage a cache hit; the
+        # difference between a small and a large store removes the fixed cost (imports, dataset stage).
+        reruns = {}
+        for k in (1, noop_copies):
+            root = replicate(base, out / f"noop{k}", k, beyond_video=True)
+            _child(root, out / f"store-noop{k}", "local", 1)
+            reruns[k] = _child(root, out / f"store-noop{k}", "local", 1)
+        small, big = reruns[1], reruns[noop_copies]
         per_item = max(big["run_s"] - small["run_s"], 0.0) / max(big["items"] - small["items"], 1)
         res["noop"] = {"items": big["items"], "run_s": big["run_s"], "executed": big["executed"],
                        "fixed_s": small["run_s"], "s_per_1000_items": round(1000 * per_item, 2)}

@@ -15,21 +15,21 @@ import numpy as np
 
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.features import default_method
-from egomine.geometry.homography import HomographyLimits, chain_homography, project_points
+from egomine.geometry.homography import HomographyLimits, check_homography, project_points
 from egomine.geometry.masks import mask_to_png
 from egomine.geometry.sampling import snap_into_mask
 from egomine.mining import dets
 from egomine.mining.precontact import (
     HomographyConfig,
+    RegionFeatures,
     box_match_iou,
     candidate_frames,
     chain_disagreement_px,
     chain_frames,
-    masked_homography,
 )
 
 NAME = "precontact"
-VERSION = 1
+VERSION = 2
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -71,16 +71,12 @@ def run(ctx) -> Outcome:
                              max_area_ratio=p.max_area_ratio, hand_clearance_px=p.hand_clearance_px)
     if not cands:
         return skip("object_never_visible", contact_frame=cf, frames_searched=round(p.max_back_s * det["frame_rate"]))
-    source = ctx.dataset.frames(ctx.item.data["video_id"])
-    cfg = _config(p)
-    img_c = source.read(cf)
-    hands_c = [h.box for h in frames[cf].hands]
+    feats = RegionFeatures(ctx.dataset.frames(ctx.item.data["video_id"]), frames, box_c, _config(p))
     rejected: Counter = Counter()
     last: dict = {}
     for f, box_p in cands[: p.max_candidates]:
-        img_p = source.read(f)
-        est, reason, numbers, pa, pb = masked_homography(img_c, img_p, box_c, box_p, hands_c,
-                                                         [h.box for h in frames[f].hands], cfg, ctx.seed)
+        est, pa, pb = feats.homography(cf, f, ctx.seed)
+        reason, numbers = check_homography(est, box_c, feats.cfg.limits)
         last = {"candidate_frame": f, **numbers}
         if reason is None:
             iou = box_match_iou(est.H, box_c, box_p)
@@ -88,12 +84,7 @@ def run(ctx) -> Outcome:
             if iou < p.min_box_iou:
                 reason = "object_moved"
         if reason is None and cf - f <= p.chain_max_frames:
-            links = chain_frames(cf, f, p.chain_links)
-            chain = [source.read(g) for g in links]
-            masks = [dets.feature_mask(im.shape[:2], [h.box for h in frames[g].hands] if g in frames else [],
-                                       p.hand_margin_px) for g, im in zip(links, chain, strict=True)]
-            H_chain, _ = chain_homography(chain, masks, method=p.features, ratio=p.ratio, estimator=p.estimator,
-                                          threshold_px=p.threshold_px, seed=ctx.seed)
+            H_chain = feats.chain(chain_frames(cf, f, p.chain_links), ctx.seed)
             last["chain_disagreement_px"] = chain_disagreement_px(est.H, H_chain, box_c)
             if last["chain_disagreement_px"] > p.max_chain_disagreement_px:
                 reason = "chain_disagreement"
@@ -104,6 +95,7 @@ def run(ctx) -> Outcome:
         # The reason of the nearest candidate is the one a reviewer wants to see first.
         return skip("homography_rejected", candidates=len(cands), tried=sum(rejected.values()),
                     **{f"rejected_{k}": v for k, v in rejected.items()}, **last)
+    img_p = feats.image(f)
     grasp = project_points(est.H, np.asarray(con["contact_points"], np.float64))
     seg = ctx.backend("segment")
     seg.set_image(img_p)

@@ -249,9 +249,10 @@ def check_homography(
     return None, nums
 
 
-def _estimate_from_features(
+def estimate_from_features(
     fa: Features, fb: Features, ratio: float, estimator: str, threshold_px: float, seed: int
 ) -> tuple[HomographyEstimate, np.ndarray, np.ndarray]:
+    """``H_ab`` from already computed features (callers that reuse a frame's features)."""
     pairs = match_features(fa, fb, ratio=ratio, mutual=True)
     src = fa.points[pairs[:, 0]].astype(np.float64)
     dst = fb.points[pairs[:, 1]].astype(np.float64)
@@ -272,7 +273,7 @@ def estimate_between(
     """``H_ab`` from masked features of two images; also the matched points ``(M, 2)`` of a and b."""
     fa = detect_and_describe(img_a, mask_a, method=method)
     fb = detect_and_describe(img_b, mask_b, method=method)
-    return _estimate_from_features(fa, fb, ratio, estimator, threshold_px, seed)
+    return estimate_from_features(fa, fb, ratio, estimator, threshold_px, seed)
 
 
 def chain_homography(
@@ -292,7 +293,7 @@ def chain_homography(
         raise ValueError(f"{len(frames)} frames but {len(masks)} masks")
     feats = [detect_and_describe(f, m, method=method) for f, m in zip(frames, masks, strict=True)]
     ests = [
-        _estimate_from_features(fa, fb, ratio, estimator, threshold_px, seed)[0]
+        estimate_from_features(fa, fb, ratio, estimator, threshold_px, seed)[0]
         for fa, fb in zip(feats[:-1], feats[1:], strict=True)
     ]
     if any(e.H is None for e in ests):

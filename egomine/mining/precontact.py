@@ -10,11 +10,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from egomine.geometry.features import Features, detect_and_describe
 from egomine.geometry.homography import (
     HomographyLimits,
     box_corners,
     check_homography,
-    estimate_between,
+    compose,
+    estimate_from_features,
     homography_error_px,
     project_points,
 )
@@ -67,17 +69,57 @@ class HomographyConfig:
     limits: HomographyLimits
 
 
+class RegionFeatures:
+    """Features of frames near one object, away from hands, computed once per frame.
+
+    The region is the object's contact box scaled by ``region_scale``: small camera motion keeps
+    the object inside it in every frame searched, and features there lie mostly on the plane the
+    object rests on, which is the plane whose homography carries the grasp points.
+    """
+
+    def __init__(self, source, frames: dict[int, FrameDetections], box: Box, cfg: HomographyConfig):
+        self.source, self.frames, self.cfg = source, frames, cfg
+        self.size = source.size
+        self.region = dets.scale_box(box, cfg.region_scale, self.size)
+        self._cache: dict[int, Features] = {}
+
+    def image(self, f: int) -> np.ndarray:
+        return self.source.read(f)
+
+    def get(self, f: int) -> Features:
+        if f not in self._cache:
+            hands = [h.box for h in self.frames[f].hands] if f in self.frames else []
+            mask = dets.feature_mask((self.size[1], self.size[0]), hands, self.cfg.hand_margin_px, self.region)
+            self._cache[f] = detect_and_describe(self.image(f), mask, method=self.cfg.method)
+        return self._cache[f]
+
+    def homography(self, a: int, b: int, seed: int):
+        """(estimate, matched points of a, of b) for H_ab."""
+        c = self.cfg
+        return estimate_from_features(self.get(a), self.get(b), c.ratio, c.estimator, c.threshold_px, seed)
+
+    def chain(self, frames_seq: list[int], seed: int) -> np.ndarray | None:
+        """Product of the consecutive estimates along ``frames_seq``; None if a link finds no model."""
+        Hs = []
+        for a, b in zip(frames_seq[:-1], frames_seq[1:], strict=True):
+            est, _, _ = self.homography(a, b, seed)
+            if est.H is None:
+                return None
+            Hs.append(est.H)
+        return compose(*Hs)
+
+
 def masked_homography(img_a: np.ndarray, img_b: np.ndarray, box_a: Box, box_b: Box, hands_a: list[Box],
                       hands_b: list[Box], cfg: HomographyConfig, seed: int):
-    """H_ab from features near the object and away from hands, checked against the limits.
-
-    Returns (estimate, reason or None, numbers, matched points a, matched points b)."""
+    """H_ab of two images (not frames of a source) from features near each box, away from hands,
+    checked against the limits: (estimate, reason or None, numbers, points a, points b)."""
     shape = img_a.shape[:2]
     size = (shape[1], shape[0])
     mask_a = dets.feature_mask(shape, hands_a, cfg.hand_margin_px, dets.scale_box(box_a, cfg.region_scale, size))
     mask_b = dets.feature_mask(shape, hands_b, cfg.hand_margin_px, dets.scale_box(box_b, cfg.region_scale, size))
-    est, pa, pb = estimate_between(img_a, img_b, mask_a, mask_b, method=cfg.method, ratio=cfg.ratio,
-                                   estimator=cfg.estimator, threshold_px=cfg.threshold_px, seed=seed)
+    fa = detect_and_describe(img_a, mask_a, method=cfg.method)
+    fb = detect_and_describe(img_b, mask_b, method=cfg.method)
+    est, pa, pb = estimate_from_features(fa, fb, cfg.ratio, cfg.estimator, cfg.threshold_px, seed)
     reason, numbers = check_homography(est, box_a, cfg.limits)
     return est, reason, numbers, pa, pb
 

@@ -163,4 +163,5 @@ def write_report(manifest: Manifest, out: Path, *, gallery_size: int = 24, seed:
            f"</title><style>{CSS}</style></head><body>{''.join(parts)}</body></html>")
     out = Path(out)
     atomic_write(out, doc.encode())
+    out.chmod(0o644)  # a report is for reading, by anyone the store is shared with
     return out
