@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -9,10 +10,19 @@ import numpy as np
 
 
 def jsonable(value: Any) -> Any:
-    """numpy scalars/arrays and tuples to plain JSON values (stage data and numbers)."""
-    if isinstance(value, dict):
+    """numpy scalars/arrays and tuples to plain JSON values (stage data and numbers).
+
+    Floats are rounded to 6 decimals so that results do not depend on the last bits of a
+    platform's arithmetic; non-finite floats become None (JSON has no NaN).
+    """
+    t = type(value)
+    if t is float:
+        return round(value, 6) if math.isfinite(value) else None
+    if t is int or t is str or t is bool or value is None:
+        return value
+    if t is dict:
         return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
+    if t is list or t is tuple:
         return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
         return jsonable(value.tolist())
@@ -21,8 +31,11 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, np.integer):
         return int(value)
     if isinstance(value, np.floating | float):
-        v = float(value)
-        return round(v, 6) if np.isfinite(v) else None
+        return jsonable(float(value))
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
     return value
 
 

@@ -93,7 +93,9 @@ class RgbFramesFolder(_JpegSource):
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise InputError(self.folder, "frames folder does not exist")
-        self._count = sum(1 for e in os.scandir(self.folder) if _JPEG_NAME.fullmatch(e.name))
+        # The highest frame number, not the number of files: a missing frame must not shorten the video.
+        self._count = max((int(m[1]) for e in os.scandir(self.folder) if (m := _JPEG_NAME.fullmatch(e.name))),
+                          default=0)
 
     def _bytes(self, frame: int) -> tuple[bytes, str]:
         path = self.folder / f"frame_{frame:010d}.jpg"
@@ -117,7 +119,7 @@ class RgbFramesTar(_JpegSource):
             }
         except (OSError, tarfile.TarError) as e:
             raise InputError(self.path, f"not a readable uncompressed tar of frames: {e}") from e
-        self._count = len(self._index)
+        self._count = max(self._index, default=0)  # a missing frame must not shorten the video
 
     def _bytes(self, frame: int) -> tuple[bytes, str]:
         where = f"{self.path}[frame_{frame:010d}.jpg]"

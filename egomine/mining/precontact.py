@@ -90,7 +90,12 @@ class RegionFeatures:
         if f not in self._cache:
             hands = [h.box for h in self.frames[f].hands] if f in self.frames else []
             mask = dets.feature_mask((self.size[1], self.size[0]), hands, self.cfg.hand_margin_px, self.region)
-            self._cache[f] = detect_and_describe(self.image(f), mask, method=self.cfg.method)
+            # Detect on the region's crop: the scale pyramid of a crop costs a fraction of the frame's.
+            x1, y1, x2, y2 = (int(v) for v in self.region)
+            x2, y2 = x2 + 1, y2 + 1
+            feats = detect_and_describe(self.image(f)[y1:y2, x1:x2], mask[y1:y2, x1:x2], method=self.cfg.method)
+            feats.points = feats.points + np.array([x1, y1], np.float32)
+            self._cache[f] = feats
         return self._cache[f]
 
     def homography(self, a: int, b: int, seed: int):

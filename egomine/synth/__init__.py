@@ -4,28 +4,30 @@ Every accuracy number of egomine comes from here, so this text says exactly what
 
 Scene (per interaction segment, numpy + OpenCV only, 456x256 frames at the EPIC rate F)
     A pinhole camera (f = 300 px) about 0.43 m above a table and 0.3 m in front of the tools, looking
-    down ~50 degrees, moves under a smooth head trajectory (sum of slow sinusoids on position and rotation). The static scene is
-    several textured planes: the table (z = 0; wood grain, dense printed speckle for features, two
-    plain textureless placemats), a raised chopping board (height 0.03 m x parallax) and a vertical
-    back wall (mostly plain paint, a tiled splashback strip, a poster). Every plane gets its own
-    per-frame homography from the one camera pose, so there is real parallax between them. Objects
+    down ~50 degrees, moves under a smooth head trajectory (sum of slow sinusoids on position and
+    rotation). The static scene is several textured planes: the table (z = 0; wood grain, printed
+    speckle for features, two plain textureless placemats), a raised chopping board (height 0.03 m x
+    parallax), a raised tray with a busy printed top (0.05 m x parallax) and a vertical back wall
+    (mostly plain paint, a tiled splashback strip, a poster). Every plane gets its own per-frame
+    homography from the one camera pose, so there is real parallax between them. Objects
     are flat textured sprites lying on their plane: the tool (knife, spoon, spatula, fork or cup; each
     with a graspable part and a functional part of different shape and colour: handle vs blade,
     bowl, slotted head, tines, cup body), the target (bread on the board, food / onion / meat / water
     in a container on the table) and distractors (plate, sponge, container).
-    A skin-coloured right hand (palm, four fingers, thumb) with a forearm from the bottom border
-    approaches the tool's graspable part, covers it, then lifts the tool (the tool leaves the table
+    A skin-coloured right hand (palm, four fingers, thumb; drawn in image space, not in 3D) with a
+    forearm from the bottom border approaches the tool's graspable part, covers it, then lifts the tool (the tool leaves the table
     plane and moves rigidly with the hand). If the interaction has a tool use, the held tool is carried
     to the target and its functional part touches it, followed by a short back-and-forth use
     motion; otherwise it is carried out of view. Every third interaction has no tool use (the
-    functional-point fallback path). Segments follow each other in a video with a 0.25 s lead-in.
+    functional-point fallback path); so has one whose functional part never visibly reaches the
+    target (e.g. hidden under the second hand), rather than a narration the frames do not show. Segments follow each other in a video with a 0.25 s lead-in.
 
 Files written under the output root (see FORMATS.md): ``PXX/rgb_frames/PXX_YY/frame_%010d.jpg``
     (every frame 1..last, frame k shows time (k-1)/F), optionally ``PXX/videos/PXX_YY.MP4`` (native
     59.94 or 50 fps, upscaled to ``video_size``), ``EPIC_100_train.csv`` (frames by the real frame
     rule), ``EPIC_100_verb_classes.csv``, ``EPIC_100_noun_classes.csv`` (a subset),
-    ``EPIC_100_video_info.csv``, ``EPIC_100_frame_counts.csv``, ``hand-objects/PXX/PXX_YY.pkl`` and ``ground_truth/``. Even video
-    numbers get EPIC-55 ids (``P02_02``, F = 60), odd ones extension ids (``P01_101``, F = 50).
+    ``EPIC_100_video_info.csv``, ``EPIC_100_frame_counts.csv``, ``hand-objects/PXX/PXX_YY.pkl``
+    and ``ground_truth/``. Even video numbers get EPIC-55 ids (``P02_02``, F = 60), odd ones extension ids (``P01_101``, F = 50).
 
 Narrations: ``take|pick up|grab <tool>`` starting 3-8 frames before the contact frame, and
     ``cut bread with knife``, ``scoop food with spoon``, ``mix onion with spatula``,
@@ -37,11 +39,12 @@ Detections (HOA semantics): the right hand's box is the box of its palm+fingers 
     occluded parts included), the target and each distractor; in ``hard`` an idle left hand.
 
 Presets (``egomine.synth.presets``; knobs of ``Preset``):
-    ``planar``  one table plane only (no wall, board at table height): the homography case that is
-                nearly solved by SIFT + RANSAC; for comparison only.
+    ``planar``  one plane only (no wall; board and tray at table height): the homography case
+                that SIFT + RANSAC nearly solves; for comparison only.
     ``easy``    table + raised board + wall, gentle camera motion (2 cm, 1.5 deg), jitter 1 px,
                 no dropouts, flicker or blur, JPEG 95, 2 distractors.
-    ``hard``    doubled depth spread, camera 5 cm / 4 deg, detection jitter 4 px, hand/object dropouts
+    ``hard``    doubled depth spread, a plainer table (20 % of the speckle, so more of the features lie
+                off the table plane), camera 5 cm / 4 deg, detection jitter 4 px, hand/object dropouts
                 5 % / 8 %, contact-state flicker 25 % within 6 frames of contact, motion blur
                 (3 x image motion, at least 1.5 px), 12 % lighting drift, JPEG 75, 5 distractors, a
                 distractor sliding at 0.12 m/s and the target sliding at 0.04 m/s before contact, a

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from egomine.errors import InputError
 from egomine.io.epic import (
     frame_rate_for,
     timestamp_to_frame,
@@ -29,6 +31,7 @@ from egomine.types import Narration, VideoInfo, box_iou
 TOOLS = ("knife", "spoon", "spatula", "fork", "cup")
 TAKE_VERBS = ("take", "pick-up", "grab")
 PRECONTACT_WINDOW_S = 0.5
+MARKER = ".egomine-synth"  # lists what a previous generation wrote, so a rerun can replace it
 
 # Class tables written with the data. Ids marked (*) are the real EPIC-100 ids given in FORMATS.md;
 # the others are believed to match EPIC-100 but were not checked against the release.
@@ -131,6 +134,7 @@ def generate(out_root: Path, *, preset: str | Preset = "easy", seed: int = 0, n_
     if n_videos < 1 or interactions_per_video < 1:
         raise ValueError("n_videos and interactions_per_video must be at least 1")
     root = Path(out_root)
+    _clear_previous(root)
     summary = SynthSummary(root, p.name, seed)
     narrations: list[Narration] = []
     infos: list[VideoInfo] = []
@@ -204,6 +208,23 @@ def generate(out_root: Path, *, preset: str | Preset = "easy", seed: int = 0, n_
     write_video_info_csv(root / "EPIC_100_video_info.csv", infos)
     write_frame_counts_csv(root / "EPIC_100_frame_counts.csv", summary.num_frames)
     return summary
+
+
+def _clear_previous(root: Path) -> None:
+    """Remove a previous synthetic generation at ``root``; refuse to write into any other non-empty folder."""
+    marker = root / MARKER
+    if root.is_dir() and any(root.iterdir()):
+        if not marker.is_file():
+            raise InputError(root, "folder is not empty and holds no synthetic dataset written by "
+                             "egomine.synth; choose an empty or new folder")
+        for name in sorted(p.name for p in root.iterdir() if p.name != MARKER):
+            path = root / name
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+    root.mkdir(parents=True, exist_ok=True)
+    marker.write_text("written by egomine.synth.generate; the whole folder is replaced on the next run\n")
 
 
 def _write_truth(root: Path, seg: Segment, frames: list[int], truths: list[FrameTruth], gt: InteractionTruth,

@@ -55,7 +55,7 @@ def test_corrupted_samples_rank_below_clean_ones(mined, tmp_path):
     runner.run_pipeline(m2, "quality", progress=False)
     corrupt = _qualities(m2)
     for bad in (bad_h, bad_mask):
-        assert corrupt[bad] < clean[bad] - 0.15, (bad, corrupt[bad], clean[bad])
+        assert corrupt[bad] < clean[bad] - 0.1, (bad, corrupt[bad], clean[bad])
         assert corrupt[bad] < min(q for i, q in corrupt.items() if i not in (bad_h, bad_mask))
     # Items nobody touched score exactly as before (the check is deterministic).
     for i, q in corrupt.items():

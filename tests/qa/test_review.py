@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import json
+import shutil
 
 import pytest
 import yaml
@@ -44,19 +44,21 @@ def test_bad_requests_are_clear_errors(tmp_path):
     assert decisions(tmp_path) == {}
 
 
-def _export_count(manifest_file, out, capsys) -> int:
-    capsys.readouterr()
-    assert main(["export", "-m", str(manifest_file), "--format", "ooal", "-o", str(out), "--overwrite"]) == 0
-    return int(capsys.readouterr().out.split(": ")[1].split()[0])
+def _exported(manifest_file, out) -> set[str]:
+    """Sample ids in a GAT export (file names start with the id)."""
+    assert main(["export", "-m", str(manifest_file), "--format", "gat", "-o", str(out), "--overwrite"]) == 0
+    names = [p.name for p in out.rglob("*") if p.is_file() and p.suffix in (".jpg",)]
+    return {n.removesuffix(".jpg").removesuffix("-img") for n in names}
 
 
-def test_decisions_survive_a_rerun_and_change_exports(mined, tmp_path, capsys):
-    index = ShardIndex.load(run_index_path(mined.store_path, mined.name))
-    ids = sorted(e.sample_id for e in index)
-    doc = {"name": mined.name, "store": str(mined.store_path), "dataset": mined.dataset.model_dump(mode="json")}
+def test_decisions_survive_a_rerun_and_change_exports(mined, tmp_path):
+    store = tmp_path / "store"  # a copy: the re-run below must not change the shared store
+    shutil.copytree(mined.store_path, store)
+    ids = sorted(e.sample_id for e in ShardIndex.load(run_index_path(store, mined.name)))
+    doc = {"name": mined.name, "store": str(store), "dataset": mined.dataset.model_dump(mode="json")}
     mfile = tmp_path / "m.yaml"
     mfile.write_text(yaml.safe_dump(doc))
-    before = _export_count(mfile, tmp_path / "e1", capsys)
+    assert _exported(mfile, tmp_path / "e1") == set(ids)
     assert main(["review", "-m", str(mfile), "--reject", ids[0]]) == 0
     # A re-run with another shard parameter writes new shard records and a new index.
     changed = {**doc, "stages": {"shard": {"crop_margin": 0.2}}}
@@ -65,12 +67,8 @@ def test_decisions_survive_a_rerun_and_change_exports(mined, tmp_path, capsys):
 
     summary = runner.run_pipeline(load_manifest(mfile), "shard", progress=False)
     assert summary.stages["shard"].cached == 0
-    assert decisions(mined.store_path)[ids[0]] == "rejected"
-    assert _export_count(mfile, tmp_path / "e2", capsys) == before - 1
-    provenance = json.dumps(sorted(p.name for p in (tmp_path / "e2").rglob("*")))
-    assert provenance  # the export wrote files
+    assert decisions(store) == {ids[0]: "rejected"}
+    assert _exported(mfile, tmp_path / "e2") == set(ids) - {ids[0]}
     assert main(["review", "-m", str(mfile), "--undo", ids[0], "--list"]) == 0
-    assert ids[0] not in decisions(mined.store_path)
-    # Put the shared store back as the other tests expect it.
-    mfile.write_text(yaml.safe_dump(doc))
-    runner.run_pipeline(load_manifest(mfile), "shard", progress=False)
+    assert decisions(store) == {}
+    assert _exported(mfile, tmp_path / "e3") == set(ids)

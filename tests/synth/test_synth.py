@@ -172,6 +172,9 @@ def test_hard_has_parallax_and_a_second_hand_and_planar_has_none(hard, tmp_path)
     # Every third interaction has no tool use (the functional-point fallback path).
     assert [x.tooluse_narration_id is None for x in gts.values()] == [False, False, True]
     assert not (tmp_path / "P01" / "rgb_frames").exists()
+    # A rerun into the same folder replaces the previous generation instead of mixing with it.
+    generate(tmp_path, preset="planar", seed=0, n_videos=1, interactions_per_video=1, write_frames=False)
+    assert list(load_ground_truth(tmp_path)) == ["P01_101_0"]
 
 
 def test_bad_arguments_give_clear_errors(tmp_path):
@@ -181,6 +184,10 @@ def test_bad_arguments_give_clear_errors(tmp_path):
         PRESETS["easy"].with_(blurr=1)
     with pytest.raises(InputError, match="ground_truth"):
         load_ground_truth(tmp_path)
+    (tmp_path / "notes.txt").write_text("someone else's data")
+    with pytest.raises(InputError, match="not empty"):
+        generate(tmp_path, n_videos=1, interactions_per_video=1)
+    assert (tmp_path / "notes.txt").exists()
     (tmp_path / "ground_truth").mkdir()
     (tmp_path / "ground_truth" / "P01_101_0.json").write_text("{not json")
     with pytest.raises(InputError, match="P01_101_0.json"):
