@@ -28,6 +28,7 @@ $(VENV)/.installed: pyproject.toml
 demo: setup
 	$(EGOMINE) synth -m $(manifest)
 	$(EGOMINE) run shard -m $(manifest)
+	$(EGOMINE) report -m $(manifest) -o .egomine/report.html
 	$(EGOMINE) status -m $(manifest)
 
 test: setup
@@ -35,6 +36,12 @@ test: setup
 
 bench: setup
 	$(EGOMINE) bench
+
+qa: setup
+	$(EGOMINE) qa -m $(manifest) -o .egomine/qa.rrd --stride 5
+
+report: setup
+	$(EGOMINE) report -m $(manifest) -o .egomine/report.html
 
 lint: setup
 	$(VENV)/bin/ruff check egomine stages tests

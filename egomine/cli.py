@@ -165,13 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extra_commands() -> list:
     from egomine.consumers_cli import add_commands as consumers
+    from egomine.qa.cli import add_commands as qa
 
-    out = [consumers]
-    try:
-        from egomine.qa.cli import add_commands as qa
-    except ImportError:  # the QA package is optional at import time only while it is being built
-        qa = None
-    return out + ([qa] if qa else [])
+    return [consumers, qa]
 
 
 def main(argv: list[str] | None = None) -> int:

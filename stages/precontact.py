@@ -16,9 +16,10 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.features import default_method
 from egomine.geometry.homography import HomographyLimits, check_homography, project_points
-from egomine.geometry.masks import mask_to_png
+from egomine.geometry.masks import mask_box, mask_to_png
 from egomine.geometry.sampling import snap_into_mask
 from egomine.mining import dets
+from egomine.mining.plate import change_mask, plate_frames
 from egomine.mining.precontact import (
     HomographyConfig,
     RegionFeatures,
@@ -27,9 +28,10 @@ from egomine.mining.precontact import (
     chain_disagreement_px,
     chain_frames,
 )
+from egomine.types import box_iou
 
 NAME = "precontact"
-VERSION = 2
+VERSION = 5
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -52,6 +54,12 @@ PARAMS = {
     "chain_links": 4,  # the chain has at most this many links, evenly spaced
     "max_chain_disagreement_px": 4.0,
     "snap_erode_px": 2,
+    "plate": True,  # object mask from the scene the object leaves behind (egomine.mining.plate)
+    "plate_min_gap_frames": 10,  # the plate frame is at least this long after contact
+    "plate_max_tries": 3,
+    "plate_min_diff": 18.0,  # Lab distance below which a change is noise
+    "plate_min_area_ratio": 0.08,  # a footprint smaller than this share of the box is not the object
+    "plate_min_box_iou": 0.7,  # the footprint's box must match the object's box
 }
 
 
@@ -60,6 +68,36 @@ def _config(p) -> HomographyConfig:
                               max_reproj_px=p.max_reproj_px, max_scale_change=p.max_scale_change)
     return HomographyConfig(p.features, p.ratio, p.estimator, p.threshold_px, p.region_scale,
                             p.hand_margin_px, limits)
+
+
+def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p):
+    """The object in the pre-contact frame: its footprint against a later frame where it has gone
+    (see egomine.mining.plate), else the segmenter prompted with the box. Returns
+    (mask, score, source, numbers)."""
+    p = ctx.params
+    numbers: dict = {}
+    if p.plate:
+        for g in plate_frames(frames, cf, box_p, min_gap=p.plate_min_gap_frames,
+                              clearance_px=p.hand_clearance_px, max_object_iou=0.3)[: p.plate_max_tries]:
+            est, _, _ = feats.homography(f, g, ctx.seed)
+            reason, hnums = check_homography(est, box_p, feats.cfg.limits)
+            if reason is not None:
+                numbers[f"plate_rejected_{reason}"] = numbers.get(f"plate_rejected_{reason}", 0) + 1
+                continue
+            mask, numbers_g = change_mask(img_p, feats.image(g), est.H, box_p, margin_px=p.hand_margin_px,
+                                          min_diff=p.plate_min_diff)
+            numbers.update(numbers_g, plate_frame=g)
+            # A tool's box is tight: its footprint fills it. An arm crossing the box does not.
+            footprint = mask_box(mask)
+            numbers["plate_box_iou"] = box_iou(footprint, box_p) if footprint else 0.0
+            if (p.plate_min_area_ratio <= numbers_g["plate_area_ratio"] <= 1.0
+                    and numbers["plate_box_iou"] >= p.plate_min_box_iou):
+                return mask, min(1.0, est.inlier_ratio), "plate", numbers
+            numbers["plate_rejected_area"] = numbers.get("plate_rejected_area", 0) + 1
+    seg = ctx.backend("segment")
+    seg.set_image(img_p)
+    obj = seg.predict(box=box_p, multimask=True)
+    return obj.mask, obj.score, "segmenter", numbers
 
 
 def run(ctx) -> Outcome:
@@ -97,21 +135,19 @@ def run(ctx) -> Outcome:
                     **{f"rejected_{k}": v for k, v in rejected.items()}, **last)
     img_p = feats.image(f)
     grasp = project_points(est.H, np.asarray(con["contact_points"], np.float64))
-    seg = ctx.backend("segment")
-    seg.set_image(img_p)
-    obj = seg.predict(box=box_p, multimask=True)
-    if not obj.mask.any():
-        return skip("empty_object_mask", precontact_frame=f)
-    snapped, moved = snap_into_mask(grasp, obj.mask, p.snap_erode_px)
+    obj_mask, obj_score, source, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p)
+    if not obj_mask.any():
+        return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
+    snapped, moved = snap_into_mask(grasp, obj_mask, p.snap_erode_px)
     data = {
         "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": est.H, "object_box": box_p,
         "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,
         "matches_contact": pa[est.inliers] if len(pa) else [], "matches_pre": pb[est.inliers] if len(pb) else [],
-        "object_mask_score": obj.score,
+        "object_mask_score": obj_score, "object_mask_source": source,
     }
     numbers = {k: v for k, v in last.items() if k != "candidate_frame"}
     numbers.update(frames_back=cf - f, candidates=len(cands), n_matches=est.n_matches, n_inliers=est.n_inliers,
                    inlier_ratio=est.inlier_ratio, reproj_error_px=est.reproj_error_px,
-                   points_snapped=int(np.sum(moved)), object_mask_area=int(obj.mask.sum()),
+                   points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
                    **{f"rejected_{k}": v for k, v in rejected.items()})
-    return ok(data, {"object_mask": mask_to_png(obj.mask)}, **numbers)
+    return ok(data, {"object_mask": mask_to_png(obj_mask)}, **numbers)

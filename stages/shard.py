@@ -11,13 +11,12 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.mining.dets import expand_box
-from egomine.quality import factors, quality
 from egomine.shards.index import run_index_path, write_indexed_shards
 from egomine.shards.sample import Sample, encode_jpeg, encode_png, make_label_map
 
 NAME = "shard"
-VERSION = 1
-INPUTS = ("contact", "precontact", "functional", "correspond", "segment")
+VERSION = 2
+INPUTS = ("contact", "precontact", "functional", "correspond", "segment", "quality")
 PARAMS = {
     "crop_margin": 0.15,  # the crop is the object box grown by this fraction of its size
     "jpeg_quality": 95,
@@ -47,7 +46,6 @@ def run(ctx) -> Outcome:
     u = (min(con["hand_box"][0], con["object_box"][0]), min(con["hand_box"][1], con["object_box"][1]),
          max(con["hand_box"][2], con["object_box"][2]), max(con["hand_box"][3], con["object_box"][3]))
     cx1, cy1, cx2, cy2 = _crop_box(u, p.crop_margin, (w, h))
-    f = factors(inp["precontact"].record.numbers, inp["segment"].record.numbers, cor, inp["contact"].record.numbers)
     offset = np.array([x1, y1], np.float64)
     grasp = np.asarray(pre["grasp_points"], np.float64)
     func = np.asarray([cor["point"]], np.float64)
@@ -62,7 +60,7 @@ def run(ctx) -> Outcome:
                    "grasp_source": grasp, "functional_source": func},
         "boxes": {"object": pre["object_box"], "contact_object": con["object_box"], "hand": con["hand_box"]},
         "crop_box": [x1, y1, x2, y2], "contact_crop_box": [cx1, cy1, cx2, cy2],
-        "quality": quality(f), "scores": f,
+        "quality": inp["quality"].data["quality"], "scores": inp["quality"].data["factors"],
         "stage_keys": {n: inp[n].record.key for n in INPUTS} | {"shard": ctx.key},
     }
     blobs = {"image_jpeg": encode_jpeg(image[y1:y2, x1:x2], p.jpeg_quality), "label_png": encode_png(label),

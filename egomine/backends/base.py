@@ -34,6 +34,7 @@ class Segmenter(Protocol):
         labels: np.ndarray | None = None,  # 1 positive, 0 negative, one per point
         box: Box | None = None,
         multimask: bool = True,
+        mask_prior: np.ndarray | None = None,  # bool HxW: the object is known to lie here
     ) -> SegmentResult: ...
 
 

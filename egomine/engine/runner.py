@@ -21,7 +21,8 @@ from egomine.engine.context import DATASET_ITEM, Item, RunContext, StageContext,
 from egomine.engine.keys import canonical_json, sha256_hex, stage_key
 from egomine.engine.outcome import Outcome, StageSkip, jsonable
 from egomine.engine.stage import StageSpec, discover, topological_order
-from egomine.engine.store import ResultRecord
+from egomine.engine.store import CorruptObjectError, ResultRecord
+from egomine.errors import EgomineError
 from egomine.manifest import Manifest
 
 log = logging.getLogger(__name__)
@@ -100,7 +101,12 @@ def item_upstream(run: RunContext, spec: StageSpec, item: Item, keys: dict[str, 
     if video:
         # The video's data and how the dataset reads it (thresholds, sources), not where it lies.
         cfg = run.manifest.dataset.model_dump(exclude={"root"})
-        up["data"] = sha256_hex(canonical_json({"files": run.dataset.fingerprint(video), "config": cfg}))
+        try:
+            files = run.dataset.fingerprint(video)
+        except EgomineError as e:
+            # An unreadable video fails its items (the stage meets the same error), not the whole run.
+            files = {"unreadable": type(e).__name__}
+        up["data"] = sha256_hex(canonical_json({"files": files, "config": cfg}))
     for name in spec.inputs:
         up[name] = keys[name]
     return up
@@ -116,6 +122,8 @@ def _execute(run: RunContext, ctx: StageContext) -> tuple[Outcome | None, str | 
         return out, None
     except StageSkip as s:
         return Outcome("skipped", reason=s.reason, numbers=s.numbers), None
+    except CorruptObjectError:
+        raise  # the store's fault, not the item's: process_item recomputes, nothing is recorded
     except Exception as e:  # a failed item is data: the run goes on
         tb = traceback.extract_tb(e.__traceback__)[-1]
         return None, f"{type(e).__name__}: {e} (at {Path(tb.filename).name}:{tb.lineno})"
@@ -165,6 +173,17 @@ def items_from(run: RunContext, rec: ResultRecord) -> list[Item]:
 def process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
                  fail_fast: bool = False) -> list[tuple[str, str, str | None, bool, str]]:
     """Run the item-scope stages of ``plan`` for one item; returns (stage, status, reason, cached, key)."""
+    for _ in range(2 * len(plan)):
+        try:
+            return _process_item(run, item, plan, force, fail_fast)
+        except CorruptObjectError as e:
+            # The bad object is gone now, so the record naming it is a miss and recomputes it.
+            log.warning("%s: %s", item.id, e)
+    return _process_item(run, item, plan, force, fail_fast)
+
+
+def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
+                  fail_fast: bool) -> list[tuple[str, str, str | None, bool, str]]:
     keys: dict[str, str] = {}
     results: dict[str, StageResult] = {}
     events = []
@@ -253,10 +272,24 @@ def run_pipeline(
                            manifest.executor.address)
         for item_id, events in ex.map_items(run, chosen, item_stages, forced, fail_fast, progress):
             summary.merge(item_id, events)
-    for name in item_stages:
-        if specs[name].finalize is not None:
-            records = [(it, run.store.read_record(name, summary.keys[(name, it.id)])) for it in chosen
-                       if (name, it.id) in summary.keys]
-            specs[name].finalize(run, records)
+    for attempt in range(len(chosen) + 1):
+        try:
+            _finalize(run, item_stages, chosen, summary)
+            break
+        except CorruptObjectError as e:
+            if attempt == len(chosen):
+                raise
+            # The object is removed: re-processing (all cached but the record naming it) repairs it.
+            log.warning("finalize: %s", e)
+            for it in chosen:
+                process_item(run, it, item_stages, set(), fail_fast)
     summary.seconds = time.perf_counter() - t0
     return summary
+
+
+def _finalize(run: RunContext, item_stages: list[str], chosen: list[Item], summary: RunSummary) -> None:
+    for name in item_stages:
+        if run.specs[name].finalize is not None:
+            records = [(it, run.store.read_record(name, summary.keys[(name, it.id)])) for it in chosen
+                       if (name, it.id) in summary.keys]
+            run.specs[name].finalize(run, records)

@@ -23,10 +23,15 @@ from pathlib import Path
 from typing import Any
 
 from egomine.engine.keys import canonical_json, sha256_hex
+from egomine.errors import EgomineError
 
 log = logging.getLogger(__name__)
 
 STATUSES = ("ok", "skipped", "failed")
+
+
+class CorruptObjectError(EgomineError, OSError):
+    """A store object whose bytes do not match its name (it has been removed when this is raised)."""
 
 
 def atomic_write(path: Path, data: bytes, *, durable: bool = True) -> None:
@@ -99,9 +104,13 @@ class Store:
         return self.object_path(digest).is_file()
 
     def get_bytes(self, digest: str, *, verify: bool = True) -> bytes:
-        data = self.object_path(digest).read_bytes()
+        path = self.object_path(digest)
+        data = path.read_bytes()
         if verify and sha256_hex(data) != digest:
-            raise OSError(f"store object {digest} is corrupt (content hash mismatch)")
+            # Removed, so every record naming it reads as missing and its stage recomputes it.
+            path.unlink(missing_ok=True)
+            raise CorruptObjectError(f"store object {path} was corrupt (content hash mismatch) and is removed; "
+                                     "its stage recomputes it")
         return data
 
     def get_json(self, digest: str) -> Any:

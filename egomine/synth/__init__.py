@@ -44,7 +44,7 @@ Presets (``egomine.synth.presets``; knobs of ``Preset``):
     ``easy``    table + raised board + wall, gentle camera motion (2 cm, 1.5 deg), jitter 1 px,
                 no dropouts, flicker or blur, JPEG 95, 2 distractors.
     ``hard``    doubled depth spread, a plainer table (20 % of the speckle, so more of the features lie
-                off the table plane), camera 5 cm / 4 deg, detection jitter 4 px, hand/object dropouts
+                off the table plane), camera 6 cm / 6 deg, detection jitter 4 px, hand/object dropouts
                 5 % / 8 %, contact-state flicker 25 % within 6 frames of contact, motion blur
                 (3 x image motion, at least 1.5 px), 12 % lighting drift, JPEG 75, 5 distractors, a
                 distractor sliding at 0.12 m/s and the target sliding at 0.04 m/s before contact, a

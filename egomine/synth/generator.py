@@ -128,7 +128,8 @@ def generate(out_root: Path, *, preset: str | Preset = "easy", seed: int = 0, n_
     """Render ``n_videos`` videos of ``interactions_per_video`` take (+ tool-use) interactions each.
 
     Byte-for-byte deterministic for a given seed and arguments. Every third interaction (counting
-    over the whole dataset) has no tool-use narration.
+    over the whole dataset) has no tool-use narration. A previous generation in ``out_root`` is
+    replaced; any other non-empty folder is refused.
     """
     p = get_preset(preset)
     if n_videos < 1 or interactions_per_video < 1:
@@ -138,61 +139,22 @@ def generate(out_root: Path, *, preset: str | Preset = "easy", seed: int = 0, n_
     summary = SynthSummary(root, p.name, seed)
     narrations: list[Narration] = []
     infos: list[VideoInfo] = []
-    gidx = 0
     for k, (pid, vid) in enumerate(video_ids(n_videos)):
         F = frame_rate_for(vid)
-        frame_dir = root / pid / "rgb_frames" / vid
         records: list[bytes] = []
-        jpegs: list[bytes] = []
-        next_frame, nidx = 1, 0
+        jpegs: list[bytes] = []  # kept only for the mp4
         for j in range(interactions_per_video):
-            tool = TOOLS[gidx % len(TOOLS)]
-            use = gidx % 3 != 2
-            gidx += 1
-            seg = sample_segment(np.random.default_rng([seed, k, j, 0]), p, tool, use)
-            det_rng = np.random.default_rng([seed, k, j, 1])
-            n = int(np.ceil(seg.t_end * F)) + 1
-            frames = list(range(next_frame, next_frame + n))
-            taus = [(f - next_frame) / F for f in frames]
-            truths = []
-            for tau in taus:
-                img, t = seg.render(tau, 1.0 / F)
-                truths.append(t)
-                if write_frames or write_video:
-                    jpegs.append(cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, p.jpeg_quality])[1].tobytes())
-            c, pre, c2, pre2 = _segment_truth(seg, frames, truths, F, taus)
-            for f, t in zip(frames, truths, strict=True):
-                records.append(encode_frame(vid, f, frame_detections(t, c, p, det_rng, f), WIDTH, HEIGHT))
-
-            # Narrations: start a few frames before contact, as EPIC start times are.
-            take_id = f"{vid}_{nidx}"
-            verb = TAKE_VERBS[int(det_rng.integers(len(TAKE_VERBS)))]
-            lead = int(det_rng.integers(3, 9))
-            narrations.append(_narration(
-                take_id, vid, pid, (c - lead) / F, (frames[0] - 1) / F + seg.t_lift + 0.4,
-                f"{verb.replace('-', ' ')} {tool}", verb, 0, [tool]))
-            use_id = None
-            if c2 is not None:
-                use_verb, vclass, tnoun, _, _ = TOOL_USE[tool]
-                use_id = f"{vid}_{nidx + 1}"
-                link = "from" if tool == "cup" else "with"
-                narrations.append(_narration(
-                    use_id, vid, pid, (c2 - int(det_rng.integers(2, 7))) / F, (frames[-1]) / F,
-                    f"{use_verb} {tnoun} {link} {tool}", use_verb, vclass, [tnoun, tool]))
-            nidx += 2 if c2 is not None else 1
-            _write_truth(root, seg, frames, truths, InteractionTruth(
-                take_narration_id=take_id, tooluse_narration_id=use_id, video_id=vid, participant_id=pid,
-                tool=tool, functional_affordance=TOOL_AFFORDANCE[tool], contact_frame=c,
-                precontact_frames=pre, precontact_window=round(PRECONTACT_WINDOW_S * F),
-                first_frame=frames[0], last_frame=frames[-1], use_contact_frame=c2,
-                use_precontact_frames=pre2), taus)
-            summary.interactions.append(take_id)
-            next_frame += n
-        last = next_frame - 1
-        if write_frames:
-            frame_dir.mkdir(parents=True, exist_ok=True)
-            for f, data in enumerate(jpegs, start=1):
-                (frame_dir / f"frame_{f:010d}.jpg").write_bytes(data)
+            gidx = k * interactions_per_video + j
+            rngs = np.random.default_rng([seed, k, j, 0]), np.random.default_rng([seed, k, j, 1])
+            rows, recs, frames_jpeg = _interaction(
+                root, p, *rngs, TOOLS[gidx % len(TOOLS)], gidx % 3 != 2, pid, vid, len(records) + 1,
+                sum(n.video_id == vid for n in narrations), write_frames, write_video)
+            narrations += rows
+            records += recs
+            if write_video:
+                jpegs += frames_jpeg
+            summary.interactions.append(rows[0].narration_id)
+        last = len(records)
         write_hoa_pickle(root / "hand-objects" / pid / f"{vid}.pkl", records)
         fps = 60000 / 1001 if F == 60 else 50.0
         infos.append(VideoInfo(vid, video_size[0], video_size[1], fps=fps, frame_rate=F, num_frames=last,
@@ -208,6 +170,53 @@ def generate(out_root: Path, *, preset: str | Preset = "easy", seed: int = 0, n_
     write_video_info_csv(root / "EPIC_100_video_info.csv", infos)
     write_frame_counts_csv(root / "EPIC_100_frame_counts.csv", summary.num_frames)
     return summary
+
+
+def _interaction(root: Path, p: Preset, scene_rng: np.random.Generator, det_rng: np.random.Generator, tool: str,
+                 use: bool, pid: str, vid: str, first: int, nidx: int, write_frames: bool, keep_jpegs: bool
+                 ) -> tuple[list[Narration], list[bytes], list[bytes]]:
+    """Render one segment from frame ``first``; write its frames and truth; return its narrations,
+    HOA records and (if ``keep_jpegs`` or ``write_frames``) its JPEGs."""
+    F = frame_rate_for(vid)
+    seg = sample_segment(scene_rng, p, tool, use)
+    n = int(np.ceil(seg.t_end * F)) + 1
+    frames = list(range(first, first + n))
+    taus = [(f - first) / F for f in frames]
+    frame_dir = root / pid / "rgb_frames" / vid
+    if write_frames:
+        frame_dir.mkdir(parents=True, exist_ok=True)
+    truths, jpegs = [], []
+    for f, tau in zip(frames, taus, strict=True):
+        img, t = seg.render(tau, 1.0 / F)
+        truths.append(t)
+        if write_frames or keep_jpegs:
+            jpegs.append(cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, p.jpeg_quality])[1].tobytes())
+        if write_frames:
+            (frame_dir / f"frame_{f:010d}.jpg").write_bytes(jpegs[-1])
+    c, pre, c2, pre2 = _segment_truth(seg, frames, truths, F, taus)
+    records = [encode_frame(vid, f, frame_detections(t, c, p, det_rng, f), WIDTH, HEIGHT)
+               for f, t in zip(frames, truths, strict=True)]
+
+    # Narrations start a few frames before contact, as EPIC start times do.
+    take_id = f"{vid}_{nidx}"
+    verb = TAKE_VERBS[int(det_rng.integers(len(TAKE_VERBS)))]
+    lead = int(det_rng.integers(3, 9))
+    rows = [_narration(take_id, vid, pid, (c - lead) / F, (first - 1) / F + seg.t_lift + 0.4,
+                       f"{verb.replace('-', ' ')} {tool}", verb, 0, [tool])]
+    use_id = None
+    if c2 is not None:
+        use_verb, vclass, tnoun, _, _ = TOOL_USE[tool]
+        use_id = f"{vid}_{nidx + 1}"
+        link = "from" if tool == "cup" else "with"
+        rows.append(_narration(use_id, vid, pid, (c2 - int(det_rng.integers(2, 7))) / F, frames[-1] / F,
+                               f"{use_verb} {tnoun} {link} {tool}", use_verb, vclass, [tnoun, tool]))
+    _write_truth(root, seg, frames, truths, InteractionTruth(
+        take_narration_id=take_id, tooluse_narration_id=use_id, video_id=vid, participant_id=pid,
+        tool=tool, functional_affordance=TOOL_AFFORDANCE[tool], contact_frame=c,
+        precontact_frames=pre, precontact_window=round(PRECONTACT_WINDOW_S * F),
+        first_frame=frames[0], last_frame=frames[-1], use_contact_frame=c2,
+        use_precontact_frames=pre2), taus)
+    return rows, records, jpegs
 
 
 def _clear_previous(root: Path) -> None:

@@ -59,7 +59,7 @@ PRESETS: dict[str, Preset] = {
     "hard": Preset(
         name="hard", det_jitter_px=4.0, hand_dropout=0.05, object_dropout=0.08, state_flicker=0.25,
         blur_per_px=3.0, blur_min_px=1.5, light_drift=0.12, jpeg_quality=75, distractors=5, table_speckle=0.2,
-        cam_translation_m=0.05, cam_rotation_deg=4.0, parallax=2.0, slide_speed_mps=0.12,
+        cam_translation_m=0.06, cam_rotation_deg=6.0, parallax=2.0, slide_speed_mps=0.12,
         target_slide_mps=0.04, arm_scale=1.6, second_hand=True),
 }
 

@@ -4,6 +4,8 @@ nothing already finished is lost."""
 
 from __future__ import annotations
 
+import csv
+import io
 import os
 import pickle
 import shutil
@@ -13,8 +15,8 @@ import pytest
 
 from egomine.engine.runner import run_pipeline
 from egomine.engine.store import Store
-from egomine.errors import EgomineError
 from tests.conftest import make_manifest
+from tests.scale.helpers import snapshot
 
 VIDEO = "P01_101"
 FRAMES = Path("P01/rgb_frames") / VIDEO
@@ -52,15 +54,19 @@ def mine(root: Path, store: Path, **kw):
 
 
 @pytest.fixture(scope="module")
-def baseline(synth_root, tmp_path_factory):
+def baseline_run(synth_root, tmp_path_factory) -> tuple[dict, dict]:
+    """(shard status per item, store snapshot) of the undamaged dataset."""
     store = tmp_path_factory.mktemp("baseline")
-    m, summary = mine(synth_root, store)
-    return {k: r.status for k, r in records(store, "shard").items()}
+    mine(synth_root, store)
+    return {k: r.status for k, r in records(store, "shard").items()}, snapshot(store)
+
+
+@pytest.fixture
+def baseline(baseline_run) -> dict:
+    return baseline_run[0]
 
 
 def _take_frame(root: Path, item: str) -> int:
-    import csv
-
     with open(root / "EPIC_100_train.csv", newline="") as fh:
         row = next(r for r in csv.DictReader(fh) if r["narration_id"] == item)
     return (int(row["start_frame"]) + int(row["stop_frame"])) // 2
@@ -111,13 +117,21 @@ def test_broken_detections_become_failed_records(synth_root, tmp_path, baseline,
 def test_malformed_narration_rows_are_skipped_and_named(synth_root, tmp_path, baseline, caplog):
     root = faulty_copy(synth_root, tmp_path / "data")
     csv_path = root / "EPIC_100_train.csv"
-    text = csv_path.read_text()
-    lines = text.splitlines()
+    lines = csv_path.read_text().splitlines()
+    first = next(csv.reader([lines[1]]))
+
+    def row(**change) -> str:
+        cols = dict(zip(next(csv.reader([lines[0]])), first, strict=True)) | change
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="").writerow(cols.values())
+        return buf.getvalue()
+
     bad = [
         "P01_101_90,P01,P01_101,00:00:01.040",  # too few columns
-        lines[1].replace("P01_101_0,", "../../etc,", 1),  # an id escaping the store's folders
-        lines[1].replace("P01_101_0,", "P01_101_91,", 1).replace(",52,", ",fifty,", 1),  # not a number
-        lines[1].replace("P01_101_0,", "P01_101_92,", 1).replace("P01,P01_101,", "P01,../P01_101,", 1),
+        row(narration_id="../../etc"),  # an id escaping the store's folders
+        row(narration_id="P01_101_91", start_frame="fifty"),  # not a number
+        row(narration_id="P01_101_92", video_id="../P01_101"),
+        row(narration_id="P01_101_93", start_timestamp="1:xx"),
         "\x00\xff garbage \",,,\"",
     ]
     replace(csv_path, ("\n".join(lines + bad) + "\n").encode())
@@ -140,7 +154,7 @@ def test_narration_of_a_video_without_frames_is_a_failed_item(synth_root, tmp_pa
     assert shard["P01_909_0"].status != "ok"
 
 
-def test_damaged_store_records_and_objects_recover(synth_root, tmp_path, baseline):
+def test_damaged_store_records_and_objects_recover(synth_root, tmp_path, baseline_run):
     m, _ = mine(synth_root, tmp_path / "store")
     store = Store(m.store_path)
     recs = sorted((m.store_path / "records").rglob("*.json"))
@@ -151,13 +165,8 @@ def test_damaged_store_records_and_objects_recover(synth_root, tmp_path, baselin
         data = bytearray(p.read_bytes())
         data[len(data) // 2] ^= 0xFF
         replace(p, bytes(data))
-    try:
-        mine(synth_root, m.store_path)
-    except EgomineError:
-        pass  # a clear error is allowed once; a second run must then recover
-    # --force on every stage rewrites whatever is damaged; the store then reads clean.
-    mine(synth_root, m.store_path, force=True)
+    mine(synth_root, m.store_path)  # one run repairs the store
     for p in (m.store_path / "objects").rglob("*"):
         if p.is_file() and not p.name.startswith(".tmp-"):
             store.get_bytes(p.name)  # raises on a corrupt object
-    assert {k: r.status for k, r in records(m.store_path, "shard").items()} == baseline
+    assert snapshot(m.store_path) == baseline_run[1]

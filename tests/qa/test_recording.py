@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from collections import defaultdict
+from pathlib import Path
 
 import pytest
 from rerun.chunk import RrdReader
@@ -51,6 +54,11 @@ def test_recording_of_a_demo_item_holds_its_decisions(mined, tmp_path):
     assert frames[f"{base}/precontact/image/masks"] == {pf}
     window = sorted(int(f) for f in res["detect"].data["take"])
     assert min(frames[f"{base}/frame"]) == window[0]
+    # rerun's own CLI loads and checks it the way the viewer would.
+    rerun = Path(sys.executable).with_name("rerun")
+    if rerun.exists():
+        done = subprocess.run([str(rerun), "rrd", "verify", str(out)], capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, done.stderr
 
 
 def test_skipped_items_show_their_frame_and_why(mined, tmp_path):

@@ -73,6 +73,7 @@ class ClassicalSegmenter:
         labels: np.ndarray | None = None,
         box: Box | None = None,
         multimask: bool = True,
+        mask_prior: np.ndarray | None = None,
     ) -> SegmentResult:
         if self.image is None:
             raise RuntimeError("call set_image before predict")
@@ -89,7 +90,11 @@ class ClassicalSegmenter:
             # Only negatives: the object in the box, with the negatives as background strokes.
             mask, score = self._object(box, np.zeros((0, 2)), neg)
             return SegmentResult(mask=mask, score=score, extra={"path": "box_negatives"})
-        obj, obj_score = self._object(box, pts, np.zeros((0, 2)))
+        if mask_prior is not None and mask_prior.any():
+            # A known object mask (e.g. its footprint, egomine.mining.plate): split it, no GrabCut.
+            obj, obj_score = mask_prior.astype(bool), mask_score(self.image, mask_prior.astype(bool))
+        else:
+            obj, obj_score = self._object(box, pts, np.zeros((0, 2)))
         if len(neg) == 0:
             return SegmentResult(mask=obj, score=obj_score, extra={"path": "object"})
         part, _ = split_parts(self.image, obj, pos, neg)
