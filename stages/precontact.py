@@ -31,7 +31,7 @@ from egomine.mining.precontact import (
 from egomine.types import box_iou
 
 NAME = "precontact"
-VERSION = 5
+VERSION = 6
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -76,6 +76,7 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
     (mask, score, source, numbers)."""
     p = ctx.params
     numbers: dict = {}
+    mask = None
     if p.plate:
         for g in plate_frames(frames, cf, box_p, min_gap=p.plate_min_gap_frames,
                               clearance_px=p.hand_clearance_px, max_object_iou=0.3)[: p.plate_max_tries]:
@@ -92,12 +93,14 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
             numbers["plate_box_iou"] = box_iou(footprint, box_p) if footprint else 0.0
             if (p.plate_min_area_ratio <= numbers_g["plate_area_ratio"] <= 1.0
                     and numbers["plate_box_iou"] >= p.plate_min_box_iou):
-                return mask, min(1.0, est.inlier_ratio), "plate", numbers
+                break
             numbers["plate_rejected_area"] = numbers.get("plate_rejected_area", 0) + 1
+        else:
+            mask = None
     seg = ctx.backend("segment")
     seg.set_image(img_p)
-    obj = seg.predict(box=box_p, multimask=True)
-    return obj.mask, obj.score, "segmenter", numbers
+    obj = seg.predict(box=box_p, multimask=True, mask_prior=mask)
+    return obj.mask, obj.score, "plate" if mask is not None else "segmenter", numbers
 
 
 def run(ctx) -> Outcome:

@@ -10,7 +10,7 @@ from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.mining.parts import disjoint, prompt_points
 
 NAME = "segment"
-VERSION = 2
+VERSION = 3
 INPUTS = ("precontact", "correspond")
 BACKENDS = ("segment",)
 PARAMS = {"min_part_area_px": 20}
@@ -23,14 +23,11 @@ def run(ctx) -> Outcome:
     box = tuple(pre["object_box"])
     seg = ctx.backend("segment")
     seg.set_image(ctx.dataset.frames(ctx.item.data["video_id"]).read(pre["precontact_frame"]))
-    # An object footprint found by precontact bounds both parts; a box-prompted mask does not (the
-    # segmenter's own object mask with the points is better than its box-only one).
-    prior = png_to_mask(ctx.inputs["precontact"].blob("object_mask")) if pre.get("object_mask_source") == "plate" else None
+    # The object mask precontact found (and snapped the grasp points into) is the prior of both parts.
+    prior = png_to_mask(ctx.inputs["precontact"].blob("object_mask"))
     g = seg.predict(*prompt_points(grasp, func), box=box, multimask=True, mask_prior=prior)
     f = seg.predict(*prompt_points(func, grasp), box=box, multimask=True, mask_prior=prior)
     gm, fm = disjoint(g.mask, f.mask, grasp, func)
-    if prior is not None:
-        gm, fm = gm & prior, fm & prior
     areas = {"graspable_area": int(gm.sum()), "functional_area": int(fm.sum())}
     if min(areas.values()) < ctx.params.min_part_area_px:
         return skip("empty_mask", **areas, min_part_area_px=ctx.params.min_part_area_px)

@@ -200,15 +200,26 @@ def run_backend_bench(device: str = "cpu", real_size: bool = False) -> list[dict
     """
     import torch
 
+    def sync() -> None:
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+
+    # Random weights drive activations into float32 denormals (SAM ViT-B hidden states ~1e-9), which
+    # run ~10x slower on CPUs; trained weights do not, so flush them to time what a real model costs.
+    flush = torch.set_flush_denormal(True)
+    try:
+        return _bench(device, real_size, sync)
+    finally:
+        if flush:
+            torch.set_flush_denormal(False)
+
+
+def _bench(device: str, real_size: bool, sync: Callable[[], None]) -> list[dict]:
     from egomine.backends.correspond.hf import Dinov2Corresponder
     from egomine.backends.depth.hf import DepthAnythingEstimator
     from egomine.backends.detect.hf import Owlv2Detector
     from egomine.backends.segment.hf import SamSegmenter
     from egomine.backends.text.hf import ClipTextEmbedder
-
-    def sync() -> None:
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
 
     rng = np.random.default_rng(0)
     h, w = (1080, 1920) if real_size else (256, 456)

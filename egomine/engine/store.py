@@ -93,7 +93,8 @@ class Store:
     def put_bytes(self, data: bytes) -> str:
         digest = sha256_hex(data)
         path = self.object_path(digest)
-        if not path.exists():
+        # An existing file is trusted only if it holds these bytes: a damaged one is rewritten.
+        if not path.is_file() or path.stat().st_size != len(data) or sha256_hex(path.read_bytes()) != digest:
             atomic_write(path, data)
         return digest
 
@@ -112,6 +113,25 @@ class Store:
             raise CorruptObjectError(f"store object {path} was corrupt (content hash mismatch) and is removed; "
                                      "its stage recomputes it")
         return data
+
+    def scrub(self, tmp_age_s: float = 3600.0) -> dict[str, int]:
+        """Remove objects whose bytes do not match their names (the next run recomputes them) and
+        temporary files of killed writers older than ``tmp_age_s`` (younger ones may be in flight)."""
+        import time
+
+        bad = tmp = checked = 0
+        for path in sorted(p for p in self.root.rglob("*") if p.is_file()):
+            if path.name.startswith(".tmp-"):
+                if time.time() - path.stat().st_mtime > tmp_age_s:
+                    path.unlink(missing_ok=True)
+                    tmp += 1
+            elif path.parent.parent == self.objects:
+                checked += 1
+                if sha256_hex(path.read_bytes()) != path.name:
+                    log.warning("removing corrupt store object %s", path)
+                    path.unlink(missing_ok=True)
+                    bad += 1
+        return {"objects": checked, "corrupt_removed": bad, "tmp_removed": tmp}
 
     def get_json(self, digest: str) -> Any:
         return json.loads(self.get_bytes(digest))

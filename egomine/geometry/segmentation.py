@@ -140,11 +140,13 @@ def segment_in_box(
     negatives: np.ndarray | None = None,
     iters: int = 4,
     margin_px: int = 4,
+    prior: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float]:
     """The object in ``box`` (grown by ``margin_px``): GrabCut with positives as sure foreground and
-    negatives as sure background discs; returns its largest component and the heuristic score."""
+    negatives as sure background discs, and inside the box ``prior`` (bool, frame-sized) as probable
+    foreground, the rest probable background; returns its largest component and the heuristic score."""
     image = _check_image(image)
-    mask = _grabcut(image, box, _pts(positives), _pts(negatives), iters, margin_px)
+    mask = _grabcut(image, box, _pts(positives), _pts(negatives), iters, margin_px, prior=prior)
     return mask, mask_score(image, mask)
 
 

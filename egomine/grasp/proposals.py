@@ -286,6 +286,16 @@ def _gripper_boxes(g: Gripper, width: float, sweep: float = 0.06) -> list[tuple[
     ]
 
 
+def _nearest(pts: np.ndarray, q: np.ndarray, chunk: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """Index of and distance to the nearest of ``pts`` for each query point."""
+    idx, dist = np.zeros(len(q), np.int64), np.zeros(len(q))
+    for s in range(0, len(q), chunk):
+        d2 = ((q[s : s + chunk, None, :] - pts[None, :, :]) ** 2).sum(-1)
+        idx[s : s + chunk] = d2.argmin(1)
+        dist[s : s + chunk] = np.sqrt(d2[np.arange(len(d2)), idx[s : s + chunk]])
+    return idx, dist
+
+
 def _rotate(v: np.ndarray, axis: np.ndarray, ang: float) -> np.ndarray:
     """Rodrigues rotation of v about a unit axis."""
     return v * np.cos(ang) + np.cross(axis, v) * np.sin(ang) + axis * (axis @ v) * (1 - np.cos(ang))
@@ -421,54 +431,63 @@ def propose_grasps(
     # Collision cloud: the background near the object coarsely, the object (with walls) finely.
     lo, hi = pts.min(0) - 0.2, pts.max(0) + 0.2
     bg = scene_pts[((scene_pts >= lo) & (scene_pts <= hi)).all(1)]
+    if plane is not None:  # the plane itself is checked exactly; its noisy inliers would only add false hits
+        bg = bg[bg @ plane[:3] + plane[3] > 0.004]
     scene_cloud = np.concatenate([bg[_voxel_keep(bg, 0.005)], pts[_voxel_keep(pts, 1.5 * voxel_m)]])
     avoid_cloud = pts[flags[:, 1]]
     prefer = -plane[:3] if plane is not None else np.array([0.0, 0.0, 1.0])
 
-    grasps: list[Grasp] = []
+    # Vectorised pair checks: opposite contact, region, width, friction cone.
     count = stats if stats is not None else {}
-    count.update(sampled=len(sel), no_exit=int((~has_exit).sum()), no_opposite=0, outside_region=0)
-    count.update(width=0, friction=0, collision=0, accepted=0)
-    for i in np.nonzero(has_exit)[0]:
-        if count["accepted"] >= 3 * max_grasps:  # samples are in random order: enough to rank
+    count.update(sampled=len(sel), no_exit=int((~has_exit).sum()))
+    i_ok = np.nonzero(has_exit)[0]
+    j_of, d_of = _nearest(pts, guess[i_ok])
+    steps = [("no_opposite", d_of <= 2.5 * voxel_m)]
+    steps.append(("outside_region", flags[j_of, 0] & ((mode == "baseline") | ~flags[j_of, 1])))
+    axis = pts[j_of] - p1[i_ok]
+    width = np.linalg.norm(axis, axis=1)
+    steps.append(("width", (width >= 0.003) & (width <= gripper.max_opening_m - 0.005)))
+    axis /= np.maximum(width, 1e-12)[:, None]
+    anti = np.minimum(-(n1[i_ok] * axis).sum(1), (normals[j_of] * axis).sum(1))
+    steps.append(("friction", anti >= cos_fc))
+    alive = np.ones(len(i_ok), bool)
+    for name, ok in steps:
+        count[name] = int((alive & ~ok).sum())
+        alive &= ok
+    centre = (p1[i_ok] + pts[j_of]) / 2
+    ui = np.clip(np.rint(K.fx * centre[:, 0] / centre[:, 2] + K.cx), 0, K.width - 1).astype(np.int64)
+    vi = np.clip(np.rint(K.fy * centre[:, 1] / centre[:, 2] + K.cy), 0, K.height - 1).astype(np.int64)
+    anti_s = (anti - cos_fc) / (1 - cos_fc)
+    centred = dt[vi, ui] / dt_max
+    partial = 0.4 * anti_s + 0.3 * centred
+
+    # Collision checks best-first; clearance and approach add at most 0.3, so stop once no
+    # remaining pair can beat the current max_grasps-th score.
+    grasps: list[Grasp] = []
+    count.update(collision=0, accepted=0)
+    for c in sorted(np.nonzero(alive)[0], key=lambda c: (-partial[c], c)):
+        if len(grasps) >= max_grasps and partial[c] + 0.3 < sorted(g.score for g in grasps)[-max_grasps]:
             break
-        d = np.linalg.norm(pts - guess[i], axis=1)
-        j = int(d.argmin())
-        if d[j] > 2.5 * voxel_m:
-            count["no_opposite"] += 1
-            continue
-        if not flags[j, 0] or (flags[j, 1] and mode != "baseline"):
-            count["outside_region"] += 1
-            continue
-        a = pts[j] - p1[i]
-        width = float(np.linalg.norm(a))
-        if width < 0.003 or width > gripper.max_opening_m - 0.005:
-            count["width"] += 1
-            continue
-        a /= width
-        anti = min(float(-n1[i] @ a), float(normals[j] @ a))
-        if anti < cos_fc:
-            count["friction"] += 1
-            continue
-        g = _best_approach(p1[i], pts[j], a, width, prefer, gripper, scene_cloud, avoid_cloud, plane)
+        i, j = i_ok[c], j_of[c]
+        g = _best_approach(
+            p1[i], pts[j], axis[c], float(width[c]), prefer, gripper, scene_cloud, avoid_cloud, plane
+        )
         if g is None:
             count["collision"] += 1
             continue
         count["accepted"] += 1
-        centre, R, clearance, align = g
-        uv = K.fx * centre[0] / centre[2] + K.cx, K.fy * centre[1] / centre[2] + K.cy
-        ui, vi = int(np.clip(round(uv[0]), 0, K.width - 1)), int(np.clip(round(uv[1]), 0, K.height - 1))
+        pos, R, clearance, align = g
         parts = {
-            "antipodal": (anti - cos_fc) / (1 - cos_fc),
-            "centred": float(dt[vi, ui]) / dt_max,
+            "antipodal": float(anti_s[c]),
+            "centred": float(centred[c]),
             "clearance": clearance,
             "approach": align,
         }
-        score = 0.4 * parts["antipodal"] + 0.3 * parts["centred"] + 0.2 * parts["clearance"] + 0.1 * align
+        score = float(partial[c]) + 0.2 * clearance + 0.1 * align
         grasps.append(
-            Grasp(centre, R, width, float(score), np.stack([p1[i], pts[j]]), _PART_OF_MODE[mode], parts)
+            Grasp(pos, R, float(width[c]), score, np.stack([p1[i], pts[j]]), _PART_OF_MODE[mode], parts)
         )
-    grasps.sort(key=lambda g: -g.score)
+    grasps.sort(key=lambda g: -g.score)  # stable: ties keep best-first order
     return grasps[:max_grasps]
 
 

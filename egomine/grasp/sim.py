@@ -13,7 +13,8 @@ World frame: z up, table top at z = 0, metres, kilograms. The depth camera is a 
 4. primitive, run only after a successful grasp (the gripper is driven, the tool moves with it):
    - task/baseline ("apply": cut, scoop, pound, scrape, pierce, contain): move the functional
      part's centre over the target box, descend at 5 cm/s; success when the first thing that
-     touches the target is a functional geom (not the handle, not a finger) and the tool is held;
+     touches the target is a functional geom (not the handle, not a finger), the tool is held,
+     and no finger is on the functional part (except for a mug, which may be held by its body);
    - handover: yaw the gripper so the handle points at the person, carry the tool towards them;
      success when the tool is held, no finger touches the handle, and the handle's centre is
      nearer the person than the functional part's and the gripper's.
@@ -107,10 +108,11 @@ def make_tool(kind: str, rng: np.random.Generator) -> Tool:
     elif kind == "fork":
         geoms = [
             _g(G, "box", (0.06, 0.008, 0.005), (-0.06, 0, 0), 0.035, s),
-            _g(F, "box", (0.008, 0.012, 0.0025), (0.008, 0, -0.0015), 0.01, s),
+            # Tines sit 1 mm below the handle, as a real fork's bend puts them first onto food.
+            _g(F, "box", (0.008, 0.012, 0.0025), (0.008, 0, -0.0035), 0.01, s),
         ]
         geoms += [
-            _g(F, "box", (0.022, 0.0016, 0.0025), (0.038, y, -0.0015), 0.004, s)
+            _g(F, "box", (0.022, 0.0016, 0.0025), (0.038, y, -0.0035), 0.004, s)
             for y in (-0.0105, -0.0035, 0.0035, 0.0105)
         ]
         verb = "pierce"
@@ -398,31 +400,41 @@ def run_trial(
         details["reason"] = "dropped" if rise < 0.05 else "slipped"
         return TrialOutcome(correct, False, False, details)
 
-    if mode == "handover":
-        tcp = pos_w + lifted[:3]
-        g_c, f_c = _part_centre(m2, d2, lab2, GRASPABLE), _part_centre(m2, d2, lab2, FUNCTIONAL)
-        want = np.arctan2(*(PERSON - tcp)[1::-1])
-        have = np.arctan2(*(g_c - f_c)[1::-1])
-        yaw = (want - have + np.pi) % (2 * np.pi) - np.pi
-        carry = np.append(lifted[:3] + 0.5 * (PERSON - tcp) * np.array([1, 1, 0]), yaw)
-        run.move(carry, close, 1.2)
-        g_c, f_c = _part_centre(m2, d2, lab2, GRASPABLE), _part_centre(m2, d2, lab2, FUNCTIONAL)
-        hand_c = d2.geom_xpos[run.f].mean(0)
-        dist = [float(np.linalg.norm(PERSON - p)) for p in (g_c, f_c, hand_c)]
-        parts_now = run.finger_parts()
-        ok = all(parts_now) and GRASPABLE not in set().union(*parts_now) and dist[0] < min(dist[1:])
-        details.update(person_dist=dist)
-        return TrialOutcome(correct, True, bool(ok), details)
+    primitive = _handover if mode == "handover" else _apply
+    ok = primitive(run, scene, pos_w + lifted[:3], lifted, close, details)
+    return TrialOutcome(correct, True, ok, details)
 
-    f_c = _part_centre(m2, d2, lab2, FUNCTIONAL)
+
+def _handover(
+    run: _Runner, scene: Scene, tcp: np.ndarray, lifted: np.ndarray, close: float, details: dict
+) -> bool:
+    """Yaw the handle towards the person and carry the tool halfway there; see the module docstring."""
+    m, d, lab = run.m, run.d, run.lab
+    g_c, f_c = _part_centre(m, d, lab, GRASPABLE), _part_centre(m, d, lab, FUNCTIONAL)
+    want = np.arctan2(*(PERSON - tcp)[1::-1])
+    have = np.arctan2(*(g_c - f_c)[1::-1])
+    yaw = (want - have + np.pi) % (2 * np.pi) - np.pi
+    run.move(np.append(lifted[:3] + 0.5 * (PERSON - tcp) * np.array([1, 1, 0]), yaw), close, 1.2)
+    g_c, f_c = _part_centre(m, d, lab, GRASPABLE), _part_centre(m, d, lab, FUNCTIONAL)
+    dist = [float(np.linalg.norm(PERSON - p)) for p in (g_c, f_c, d.geom_xpos[run.f].mean(0))]
+    parts = run.finger_parts()
+    details["person_dist"] = dist
+    return bool(all(parts) and GRASPABLE not in set().union(*parts) and dist[0] < min(dist[1:]))
+
+
+def _apply(
+    run: _Runner, scene: Scene, tcp: np.ndarray, lifted: np.ndarray, close: float, details: dict
+) -> bool:
+    """Bring the functional part over the target and down onto it; see the module docstring."""
     over = lifted.copy()
-    over[:2] += scene.target[:2] - f_c[:2]
+    over[:2] += scene.target[:2] - _part_centre(run.m, run.d, run.lab, FUNCTIONAL)[:2]
     run.move(over, close, 0.8)
-    down = over.copy()
-    down[2] -= 0.25
+    down = over - np.array([0.0, 0.0, 0.25, 0.0])
     touch = run.move(down, close, 5.0, stop_on_target=True)
-    ok = touch == FUNCTIONAL and all(run.finger_parts())
+    parts = run.finger_parts()
+    # A functional part held in the fingers cannot cut, scoop, pound...; a mug may be held by its body.
+    covered = FUNCTIONAL in set().union(*parts) and scene.tool.verb != "contain"
     details["target_touch"] = {0: "none", GRASPABLE: "graspable", FUNCTIONAL: "functional", HAND: "gripper"}[
         touch
     ]
-    return TrialOutcome(correct, True, bool(ok), details)
+    return bool(touch == FUNCTIONAL and all(parts) and not covered)

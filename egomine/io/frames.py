@@ -147,7 +147,7 @@ class VideoFile:
         try:
             self._container = av.open(str(self.path))
             self._stream = self._container.streams.video[0]
-        except (av.FFmpegError, IndexError, OSError) as e:
+        except (av.FFmpegError, IndexError, OSError, UnicodeDecodeError) as e:  # garbled metadata: Unicode
             raise InputError(self.path, f"not a readable video file: {e}") from e
         self._stream.thread_type = "AUTO"
         native = self._stream.average_rate or self._stream.guessed_rate

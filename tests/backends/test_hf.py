@@ -78,6 +78,22 @@ def test_placement_choices():
         placement("cpu", "float16")
 
 
+def test_half_precision_path_runs(tmp_path):
+    """bfloat16 on the CPU stands in for float16 on a GPU: every cast between numpy and the model runs."""
+    import numpy as np
+
+    from egomine.backends.bench_hf import build_sam
+
+    frame = np.random.default_rng(0).integers(0, 255, (60, 100, 3), dtype=np.uint8)
+    sam = make_sam(str(build_sam(tmp_path / "sam")), device="cpu", dtype="bfloat16")
+    sam.set_image(frame)
+    r = sam.predict(np.array([[40.0, 30.0], [70.0, 20.0]]), np.array([1, 0]), box=(10.0, 10.0, 80.0, 50.0))
+    assert r.mask.shape == (60, 100) and r.low_res_logits.dtype == np.float32
+    dino = make_dinov2(str(build_dinov2(tmp_path / "dino")), device="cpu", dtype="bfloat16")
+    m = dino.match_point(frame, (10.0, 10.0, 90.0, 50.0), (50.0, 30.0), frame, (10.0, 10.0, 90.0, 50.0))
+    assert isinstance(m.point[0], float) and 10.0 - 0.5 <= m.point[0] <= 91.0
+
+
 def test_provider_modules_import_without_torch_or_transformers():
     mods = [f"egomine.backends.{c}.hf" for c in ("segment", "correspond", "detect", "depth", "text")]
     code = (

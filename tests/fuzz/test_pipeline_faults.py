@@ -15,6 +15,7 @@ import pytest
 
 from egomine.engine.runner import run_pipeline
 from egomine.engine.store import Store
+from egomine.io.epic import read_narrations
 from tests.conftest import make_manifest
 from tests.scale.helpers import snapshot
 
@@ -114,7 +115,7 @@ def test_broken_detections_become_failed_records(synth_root, tmp_path, baseline,
                for r in records(m.store_path, "shard").values())
 
 
-def test_malformed_narration_rows_are_skipped_and_named(synth_root, tmp_path, baseline, caplog):
+def test_malformed_narration_rows_are_skipped_and_named(synth_root, tmp_path, baseline):
     root = faulty_copy(synth_root, tmp_path / "data")
     csv_path = root / "EPIC_100_train.csv"
     lines = csv_path.read_text().splitlines()
@@ -139,6 +140,8 @@ def test_malformed_narration_rows_are_skipped_and_named(synth_root, tmp_path, ba
     assert summary.items == len(baseline)
     assert {k: r.status for k, r in records(m.store_path, "shard").items()} == baseline
     assert not any(".." in p.name for p in m.store_path.rglob("*"))
+    problems = read_narrations(csv_path).problems
+    assert sorted(p.line for p in problems) == list(range(len(lines) + 1, len(lines) + 1 + len(bad)))
 
 
 def test_narration_of_a_video_without_frames_is_a_failed_item(synth_root, tmp_path, baseline):
@@ -165,7 +168,14 @@ def test_damaged_store_records_and_objects_recover(synth_root, tmp_path, baselin
         data = bytearray(p.read_bytes())
         data[len(data) // 2] ^= 0xFF
         replace(p, bytes(data))
-    mine(synth_root, m.store_path)  # one run repairs the store
+    mine(synth_root, m.store_path)  # a run goes through, repairing every object it reads
+    leftover = m.store_path / "objects" / ".tmp-killed-writer"
+    leftover.write_bytes(b"half")
+    os.utime(leftover, (0, 0))
+    found = store.scrub()  # finds the corrupt objects no stage read (inputs of cached results)
+    assert found["tmp_removed"] == 1 and not leftover.exists()
+    mine(synth_root, m.store_path)
+    assert store.scrub()["corrupt_removed"] == 0
     for p in (m.store_path / "objects").rglob("*"):
         if p.is_file() and not p.name.startswith(".tmp-"):
             store.get_bytes(p.name)  # raises on a corrupt object

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -62,3 +64,5 @@ def test_evaluate_reports_three_rates_per_mode():
             assert mode["counts"][rate] == round(mode[rate])
         assert mode["interaction_success"] <= mode["grasp_success"]
         assert set(mode["per_tool"]) == {"spoon"}
+    assert evaluate(1, modes=("task", "baseline"), seed=0, tools=("spoon",)) == r  # deterministic for a seed
+    json.dumps(r)  # plain data, ready for a report

@@ -169,8 +169,9 @@ class Dinov2Corresponder:
         err = math.hypot(bx - src_point[0], by - src_point[1])
         ok = err <= self.mutual_tol * gs.patch_px
         score = max(0.0, min(1.0, sim)) * (1.0 if ok else self.mutual_penalty)
+        x, y = gd.to_frame(u, v)
         return CorrespondResult(
-            point=gd.to_frame(u, v),
+            point=(float(x), float(y)),
             score=score,
             method="dinov2_nn",
             extra={

@@ -53,9 +53,11 @@ class ClassicalSegmenter:
         self.image = image
         self._objects = {}
 
-    def _object(self, box: Box, seeds: np.ndarray, negatives: np.ndarray) -> tuple[np.ndarray, float]:
+    def _object(self, box: Box, seeds: np.ndarray, negatives: np.ndarray,
+                prior: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         # The graspable and functional prompts share box and point set (labels swapped): segment once.
-        key = (tuple(round(float(v), 3) for v in box), seeds.round(3).tobytes(), negatives.round(3).tobytes())
+        key = (tuple(round(float(v), 3) for v in box), seeds.round(3).tobytes(), negatives.round(3).tobytes(),
+               None if prior is None else hash(np.packbits(prior).tobytes()))
         if key not in self._objects:
             self._objects[key] = segment_in_box(
                 self.image,
@@ -64,6 +66,7 @@ class ClassicalSegmenter:
                 negatives=negatives,
                 iters=self.iters,
                 margin_px=self.margin_px,
+                prior=prior,
             )
         return self._objects[key]
 
@@ -84,17 +87,16 @@ class ClassicalSegmenter:
         if box is None and len(pts) == 0:
             raise ValueError("predict needs a box, points, or both")
         pos, neg = pts[lab == 1], pts[lab == 0]
+        # A prior object mask (e.g. the footprint of egomine.mining.plate) initialises GrabCut's
+        # foreground: the colour model then cleans what the prior got wrong.
+        prior = mask_prior.astype(bool) if mask_prior is not None and mask_prior.any() else None
         if box is None:
             box = _points_box(pts, self.image.shape)
         if len(pos) == 0:
             # Only negatives: the object in the box, with the negatives as background strokes.
-            mask, score = self._object(box, np.zeros((0, 2)), neg)
+            mask, score = self._object(box, np.zeros((0, 2)), neg, prior)
             return SegmentResult(mask=mask, score=score, extra={"path": "box_negatives"})
-        if mask_prior is not None and mask_prior.any():
-            # A known object mask (e.g. its footprint, egomine.mining.plate): split it, no GrabCut.
-            obj, obj_score = mask_prior.astype(bool), mask_score(self.image, mask_prior.astype(bool))
-        else:
-            obj, obj_score = self._object(box, pts, np.zeros((0, 2)))
+        obj, obj_score = self._object(box, pts, np.zeros((0, 2)), prior)
         if len(neg) == 0:
             return SegmentResult(mask=obj, score=obj_score, extra={"path": "object"})
         part, _ = split_parts(self.image, obj, pos, neg)
