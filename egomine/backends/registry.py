@@ -33,6 +33,7 @@ class _Entry:
     needs_weights: bool
     description: str
     module: str
+    version: int = 1
 
 
 _REGISTRY: dict[str, dict[str, _Entry]] = {c: {} for c in CAPABILITIES}
@@ -47,13 +48,17 @@ _PROVIDERS: dict[str, list[str]] = {
 }
 
 
-def register(capability: str, name: str, *, needs_weights: bool = False, description: str = ""):
-    """Decorator: ``@register("segment", "grabcut")`` on a factory ``f(weights, **config)``."""
+def register(capability: str, name: str, *, needs_weights: bool = False, description: str = "",
+             version: int = 1):
+    """Decorator: ``@register("segment", "grabcut")`` on a factory ``f(weights, **config)``.
+
+    ``version`` enters the stage keys: bump it when the backend's output changes for the same
+    inputs and config (new defaults included), so stores recompute what depends on it."""
     if capability not in CAPABILITIES:
         raise ValueError(f"unknown capability {capability!r}")
 
     def deco(factory: Callable[..., Any]) -> Callable[..., Any]:
-        _REGISTRY[capability][name] = _Entry(factory, needs_weights, description, factory.__module__)
+        _REGISTRY[capability][name] = _Entry(factory, needs_weights, description, factory.__module__, version)
         return factory
 
     return deco
@@ -121,6 +126,7 @@ def identity(capability: str, spec: BackendSpec) -> dict[str, Any]:
     _check_weights(spec, entries[spec.name], capability)
     return {
         "name": spec.name,
+        "version": entries[spec.name].version,
         "config": spec.config,
         "weights_sha256": _cached_weights_hash(spec.weights) if spec.weights else None,
     }

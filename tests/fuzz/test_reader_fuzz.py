@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import os
 import pickle
 from pathlib import Path
 
@@ -23,7 +24,9 @@ from egomine.shards.mcap_io import ShardReader, encode_shard
 from egomine.shards.sample import Sample, encode_jpeg, encode_png
 
 FORMATS = Path(__file__).resolve().parents[2].parent / "shared" / "formats"
-FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# EGOMINE_FUZZ_EXAMPLES=2000 for a long session; CI keeps it short.
+FUZZ = settings(max_examples=int(os.environ.get("EGOMINE_FUZZ_EXAMPLES", "40")), deadline=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
 def _seed(name: str, fallback: bytes) -> bytes:

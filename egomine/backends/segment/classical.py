@@ -36,7 +36,8 @@ class ClassicalSegmenter:
 
     capability = "segment"
 
-    def __init__(self, iters: int = 4, margin_px: int = 4):
+    # A 1 px margin: detection boxes are tight, and a wider one lets GrabCut take in table (bench).
+    def __init__(self, iters: int = 4, margin_px: int = 1):
         self.iters = int(iters)
         self.margin_px = int(margin_px)
         self.image: np.ndarray | None = None
@@ -109,6 +110,7 @@ class ClassicalSegmenter:
         )
 
 
-@register("segment", "classical", description="GrabCut in the box + geodesic part split (no weights)")
+@register("segment", "classical", description="GrabCut in the box + geodesic part split (no weights)",
+          version=2)
 def make_classical_segmenter(weights: str | None, **config: Any) -> ClassicalSegmenter:
     return ClassicalSegmenter(**config)

@@ -102,9 +102,16 @@ class SamSegmenter:
         labels: np.ndarray | None = None,
         box: Box | None = None,
         multimask: bool = True,
+        mask_prior: np.ndarray | None = None,
     ) -> SegmentResult:
-        """The best mask (by predicted IoU) for one prompt: points with labels 1/0 and/or a box."""
-        return self.predict_batch([{"points": points, "labels": labels, "box": box}], multimask)[0]
+        """The best mask (by predicted IoU) for one prompt: points with labels 1/0 and/or a box.
+
+        ``mask_prior`` (where the object is known to lie) bounds the result: SAM's mask is cut to it
+        unless that would leave nothing (then the prior is wrong, not SAM)."""
+        res = self.predict_batch([{"points": points, "labels": labels, "box": box}], multimask)[0]
+        if mask_prior is not None and (res.mask & mask_prior).any():
+            res.mask = res.mask & mask_prior.astype(bool)
+        return res
 
     def predict_batch(self, prompts: Sequence[Prompt], multimask: bool = True) -> list[SegmentResult]:
         """:meth:`predict` for many prompts on the cached embedding; prompts of one shape share a pass."""
