@@ -101,14 +101,42 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", default=".egomine/bench")
     ap.add_argument("--results", default="bench-results")
+    ap.add_argument("--parts", default="accuracy,backends",
+                    help="comma list of: accuracy, backends, grasp, scale")
+    ap.add_argument("--device", default="cpu", help="device for the backend benchmark")
+    ap.add_argument("--real-size", action="store_true", help="backends at real size (SAM ViT-B, DINOv2 ViT-B/14)")
     args = ap.parse_args(argv or [])
     out = Path(args.out)
-    results = [bench_preset(out, p, args.videos, args.per_video, args.workers, args.seed)
-               for p in args.presets.split(",")]
-    text = "\n".join(format_result(r) for r in results)
+    parts = set(args.parts.split(","))
+    results: dict = {}
+    texts = []
+    if "accuracy" in parts:
+        results["accuracy"] = [bench_preset(out, p, args.videos, args.per_video, args.workers, args.seed)
+                               for p in args.presets.split(",")]
+        texts += [format_result(r) for r in results["accuracy"]]
+    if "backends" in parts:
+        from egomine.backends.bench_hf import run_backend_bench
+
+        rows = run_backend_bench(device=args.device, real_size=args.real_size)
+        results["backends"] = rows
+        texts.append(format_rows(f"### learned backends ({args.device}, "
+                                 f"{'real-size' if args.real_size else 'tiny'} random weights)", rows))
+    text = "\n".join(texts)
     print(text)
     res = Path(args.results)
     res.mkdir(parents=True, exist_ok=True)
-    (res / "bench.json").write_text(json.dumps(results, indent=1))
+    (res / "bench.json").write_text(json.dumps(results, indent=1, default=str))
     (res / "bench.md").write_text(text)
     return 0
+
+
+def format_rows(title: str, rows: list[dict]) -> str:
+    """A markdown table of a list of flat dicts (the columns of the first row)."""
+    if not rows:
+        return f"{title}\n\n(no rows)\n"
+    cols = list(rows[0])
+    lines = [title, "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        lines.append("| " + " | ".join(f"{r.get(c):.4g}" if isinstance(r.get(c), float) else str(r.get(c))
+                                       for c in cols) + " |")
+    return "\n".join(lines) + "\n"

@@ -28,6 +28,7 @@ from egomine.types import (
     HandState,
     ObjectDetection,
     box_centre,
+    box_iou,
 )
 
 
@@ -70,6 +71,17 @@ def threshold_detections(
         tuple(h for h in d.hands if h.score >= hand_threshold),
         tuple(o for o in d.objects if o.score >= object_threshold),
     )
+
+
+def merge_detections(primary: FrameDetections, secondary: FrameDetections, iou: float = 0.5) -> FrameDetections:
+    """``primary`` (e.g. human-annotated) with what only ``secondary`` (a detector) adds: hands of a
+    side ``primary`` lacks, and objects overlapping none of ``primary``'s by ``iou`` or more."""
+    sides = {h.side for h in primary.hands}
+    hands = primary.hands + tuple(h for h in secondary.hands if h.side not in sides)
+    objects = primary.objects + tuple(
+        o for o in secondary.objects if all(box_iou(o.box, p.box) < iou for p in primary.objects)
+    )
+    return FrameDetections(primary.frame, hands, objects)
 
 
 def _enum(cls: type, value: object):

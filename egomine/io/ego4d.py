@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,7 +17,17 @@ from egomine.errors import InputError
 from egomine.io.epic import NarrationTable
 from egomine.io.paths import validate_id
 from egomine.io.problems import InputProblem
-from egomine.types import Box, Narration
+from egomine.types import (
+    Box,
+    FrameDetections,
+    HandDetection,
+    HandSide,
+    HandState,
+    Narration,
+    ObjectDetection,
+    box_centre,
+    box_intersection,
+)
 
 EGO4D_FPS = 30
 # '#C C', '#c C', '#CC', '#C': the camera-wearer tag with its subject 'C'; the action follows.
@@ -25,6 +36,12 @@ _SKIP_WORDS = frozenset(
     "a an the some his her its their this that these those another other up down out back on off in into "
     "onto from with to of over around away at by for through again".split()
 )
+# Words that open a further noun phrase: 'cuts the bread WITH the knife' names the knife too.
+_PREPOSITIONS = frozenset("with from using into in on onto to off of at under over inside".split())
+# FHO critical frames, in time order; the pre-contact ones nearest to contact first in PRE_FRAMES.
+CRITICAL_FRAMES = ("pre_45", "pre_30", "pre_15", "pre_frame", "contact_frame", "pnr_frame", "post_frame")
+PRE_FRAMES = ("pre_frame", "pre_15", "pre_30", "pre_45")
+_HAND_SIDES = {"left_hand": HandSide.LEFT, "right_hand": HandSide.RIGHT}
 
 
 def _load_json(path: Path) -> object:
@@ -60,6 +77,26 @@ def parse_verb_noun(text: str) -> tuple[str, str]:
         return "", ""
     noun = next((w for w in words[1:] if w.lower() not in _SKIP_WORDS), "")
     return lemma(words[0]), lemma(noun) if noun else ""
+
+
+def parse_nouns(text: str) -> tuple[str, ...]:
+    """The first noun (as ``parse_verb_noun``) and the head noun of each later prepositional phrase:
+    'C cuts the bread with the knife' -> ('bread', 'knife')."""
+    words = re.findall(r"[A-Za-z][A-Za-z'-]*", text)
+    if words and words[0] in ("C", "c"):
+        words = words[1:]
+    first = parse_verb_noun(text)[1]
+    out = [first] if first else []
+    phrase: list[str] = []
+    for w in [*words[1:], "with"]:  # a closing preposition ends the last phrase
+        if w.lower() in _PREPOSITIONS:
+            head = next((x for x in reversed(phrase) if x.lower() not in _SKIP_WORDS), None)
+            if head and out and lemma(head) not in out:
+                out.append(lemma(head))
+            phrase = []
+        else:
+            phrase.append(w)
+    return tuple(out)
 
 
 def read_ego4d_narrations(path: Path) -> NarrationTable:
@@ -105,6 +142,7 @@ def read_ego4d_narrations(path: Path) -> NarrationTable:
                     continue
                 clean = _WEARER_TAG.sub("", text, count=1).strip()
                 verb, noun = parse_verb_noun(clean)
+                nouns = parse_nouns(clean)
                 table.rows.append(
                     Narration(
                         narration_id=f"{uid}_{pass_no}_{k}",
@@ -119,7 +157,7 @@ def read_ego4d_narrations(path: Path) -> NarrationTable:
                         verb_class=-1,
                         noun=noun,
                         noun_class=-1,
-                        all_nouns=(noun,) if noun else (),
+                        all_nouns=nouns,
                         source=f"{path}:{where}",
                     )
                 )
@@ -149,12 +187,17 @@ class FhoAction:
     height: int
     critical_frames: dict[str, int] = field(default_factory=dict)
     boxes: dict[str, tuple[FhoBox, ...]] = field(default_factory=dict)  # frame type -> boxes
+    narration_sec: float | None = None  # narration_timestamp_sec of the record, where given
 
 
 def _fho_box(b: dict) -> FhoBox:
     bb = b["bbox"]
     x, y, w, h = float(bb["x"]), float(bb["y"]), float(bb["width"]), float(bb["height"])
     return FhoBox(str(b["object_type"]), b.get("structured_noun"), (x, y, x + w, y + h))
+
+
+def _optional_float(v: object) -> float | None:
+    return None if v is None else float(v)
 
 
 def read_fho(path: Path) -> list[FhoAction]:
@@ -199,8 +242,80 @@ def read_fho(path: Path) -> list[FhoAction]:
                             height=h,
                             critical_frames=crit,
                             boxes=boxes,
+                            narration_sec=_optional_float(a.get("narration_timestamp_sec")),
                         )
                     )
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise InputError(path, f"{where}: malformed FHO record ({type(e).__name__}: {e})") from e
     return out
+
+
+def _normalised(text: str) -> str:
+    return " ".join(re.findall(r"[a-z0-9']+", _WEARER_TAG.sub("", text, count=1).lower()))
+
+
+def match_action(n: Narration, actions: Sequence[FhoAction], tolerance_frames: int = 2) -> FhoAction | None:
+    """The FHO action a narration names: the same video and text, and the narration's time at the
+    action's ``narration_timestamp_sec`` (where given) or inside its frame window; the nearest wins."""
+    text = _normalised(n.narration)
+
+    def gap(a: FhoAction) -> float | None:
+        if a.video_uid != n.video_id or _normalised(a.narration) != text:
+            return None
+        if a.narration_sec is not None:
+            d = abs(a.narration_sec - n.start_sec) * a.fps
+            return d if d <= tolerance_frames else None
+        if not a.start_frame <= n.start_frame <= a.end_frame:
+            return None
+        return abs((a.start_frame + a.end_frame) / 2 - n.start_frame)
+
+    scored = [(g, a.index, a) for a in actions if (g := gap(a)) is not None]
+    return min(scored, key=lambda x: x[:2])[2] if scored else None
+
+
+def action_detections(a: FhoAction) -> dict[int, FrameDetections]:
+    """Detections at an action's annotated critical frames (score 1): hands, object of change, tool.
+
+    Before contact (``pre_*``) the hands are not in contact (annotated so); from ``contact_frame``
+    on a hand whose box meets the tool box (else the object-of-change box) holds it, with the
+    offset pointing at that box, as the hand-object detector would say."""
+    out: dict[int, FrameDetections] = {}
+    for ft, boxes in a.boxes.items():
+        frame = a.critical_frames.get(ft)
+        if frame is None or not boxes:
+            continue
+        objects = tuple(ObjectDetection(b.box, 1.0) for b in boxes if b.object_type in ("object_of_change", "tool"))
+        held = next((b.box for b in boxes if b.object_type == "tool"), None) or next(
+            (b.box for b in boxes if b.object_type == "object_of_change"), None)
+        hands = []
+        for b in boxes:
+            if b.object_type not in _HAND_SIDES:
+                continue
+            touching = ft not in PRE_FRAMES and held is not None and box_intersection(b.box, held) is not None
+            state, offset = HandState.NO_CONTACT, (0.0, 0.0)
+            if touching:
+                (hx, hy), (ox, oy) = box_centre(b.box), box_centre(held)
+                state, offset = HandState.PORTABLE_OBJECT, (ox - hx, oy - hy)
+            hands.append(HandDetection(b.box, 1.0, state, _HAND_SIDES[b.object_type], offset))
+        out.setdefault(frame, FrameDetections(frame, tuple(hands), objects))  # first action wins a shared frame
+    return out
+
+
+class FhoDetections:
+    """A DetectionSource of one video's FHO critical-frame boxes (other frames: nothing detected)."""
+
+    def __init__(self, actions: Sequence[FhoAction]):
+        self._frames: dict[int, FrameDetections] = {}
+        for a in sorted(actions, key=lambda a: a.index):
+            for f, d in action_detections(a).items():
+                self._frames.setdefault(f, d)
+
+    def __len__(self) -> int:
+        return max(self._frames, default=0)
+
+    def frames(self) -> list[int]:
+        """The annotated frame numbers."""
+        return sorted(self._frames)
+
+    def get(self, frame: int) -> FrameDetections:
+        return self._frames.get(frame) or FrameDetections(frame=frame)

@@ -1,0 +1,41 @@
+"""The scale benchmark's replicated datasets: every copy is a distinct, valid item."""
+
+from __future__ import annotations
+
+from egomine.bench_scale import format_scale, replicate
+from egomine.engine.runner import run_pipeline
+from egomine.io.epic import read_narrations
+from tests.conftest import make_manifest
+
+
+def test_replicated_dataset_has_copies_of_every_item(synth_root, tmp_path):
+    base = run_pipeline(make_manifest(synth_root, tmp_path / "s0"), "clips", progress=False).items
+    root = replicate(synth_root, tmp_path / "x3", 3)
+    table = read_narrations(root / "EPIC_100_train.csv")
+    assert not table.problems
+    ids = [n.narration_id for n in table.rows]
+    assert len(ids) == len(set(ids)) == 3 * len(read_narrations(synth_root / "EPIC_100_train.csv").rows)
+    m = make_manifest(root, tmp_path / "s3")
+    run_pipeline(m, "clips", progress=False)
+    # The clips stage counts items only in the item stages' summary; ask the store.
+    summary = run_pipeline(m, "detect", progress=False, items=["*"])
+    assert summary.items == 3 * base
+    assert (synth_root / "EPIC_100_train.csv").read_text() != (root / "EPIC_100_train.csv").read_text()
+
+
+def test_items_beyond_the_video_fail_fast_and_rerun_as_no_ops(synth_root, tmp_path):
+    m = make_manifest(replicate(synth_root, tmp_path / "noop", 2, beyond_video=True), tmp_path / "s")
+    first = run_pipeline(m, "shard", progress=False)
+    assert first.items > 0 and first.stages["shard"].ok == 0
+    again = run_pipeline(m, "shard", progress=False)
+    assert again.executed == 0
+
+
+def test_format_scale_names_every_measurement():
+    res = {"memory": {"x1": {"items": 3, "peak_rss_mb": 100.0, "run_s": 5.0},
+                      "x10": {"items": 30, "peak_rss_mb": 101.0, "run_s": 50.0}, "growth": 1.01},
+           "throughput": {"local-1": {"items": 12, "run_s": 20.0, "items_per_min": 36.0}},
+           "noop": {"items": 999, "run_s": 3.0, "fixed_s": 1.0, "s_per_1000_items": 2.0}}
+    text = format_scale(res)
+    for word in ("peak RSS", "x1.01", "local-1", "36.0 items/min", "per 1,000 cached items"):
+        assert word in text
