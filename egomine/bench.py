@@ -101,9 +101,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", default=".egomine/bench")
     ap.add_argument("--results", default="bench-results")
-    ap.add_argument("--parts", default="accuracy,backends",
+    ap.add_argument("--parts", default="accuracy,backends,grasp,scale",
                     help="comma list of: accuracy, backends, grasp, scale")
     ap.add_argument("--device", default="cpu", help="device for the backend benchmark")
+    ap.add_argument("--grasp-trials", type=int, default=100)
     ap.add_argument("--real-size", action="store_true", help="backends at real size (SAM ViT-B, DINOv2 ViT-B/14)")
     args = ap.parse_args(argv or [])
     out = Path(args.out)
@@ -121,6 +122,22 @@ def main(argv: list[str] | None = None) -> int:
         results["backends"] = rows
         texts.append(format_rows(f"### learned backends ({args.device}, "
                                  f"{'real-size' if args.real_size else 'tiny'} random weights)", rows))
+    if "grasp" in parts:
+        from egomine.grasp.evaluate import bench as grasp_bench
+
+        g = grasp_bench(n_trials=args.grasp_trials, seed=args.seed)
+        results["grasp"] = g
+        rows = [{"mode": m, **{k: r[k] for k in ("correct_affordance", "grasp_success", "interaction_success")}}
+                for m, r in g["modes"].items()]
+        texts.append(format_rows(f"### grasp evaluation in MuJoCo ({args.grasp_trials} trials per mode, "
+                                 f"ground-truth part masks)", rows))
+        texts.append(f"{g.get('seconds_per_trial', float('nan')):.2f} s per trial; "
+                     f"{g.get('proposal_calls_per_second', float('nan')):.1f} proposal calls/s, {g.get('grasps_per_second', float('nan')):.0f} grasps/s\n")
+    if "scale" in parts:
+        from egomine.bench_scale import format_scale, run_scale_bench
+
+        results["scale"] = run_scale_bench()
+        texts.append(format_scale(results["scale"]))
     text = "\n".join(texts)
     print(text)
     res = Path(args.results)

@@ -80,6 +80,22 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def cmd_grasp_sim(args) -> int:
+    from egomine.grasp.evaluate import evaluate
+
+    res = evaluate(args.trials, modes=tuple(args.modes), seed=args.seed, tools=args.tools)
+    print(json.dumps(res, indent=1, default=float) if args.json else _grasp_table(res))
+    return 0
+
+
+def _grasp_table(res: dict) -> str:
+    lines = [f"{'mode':<10}{'correct affordance':>20}{'successful grasp':>18}{'successful interaction':>24}"]
+    for mode, r in res["modes"].items():
+        lines.append(f"{mode:<10}{r['correct_affordance']:>20.2f}{r['grasp_success']:>18.2f}"
+                     f"{r['interaction_success']:>24.2f}")
+    return "\n".join(lines)
+
+
 def add_commands(sub) -> None:
     def filters(p):
         p.add_argument("-m", "--manifest", required=True)
@@ -110,3 +126,11 @@ def add_commands(sub) -> None:
     v.add_argument("--split", required=True, help="a GAT export folder (or its eval/ folder)")
     v.add_argument("--tau", type=float, default=None, help="background threshold (default: the model's)")
     v.set_defaults(func=cmd_eval)
+
+    g = sub.add_parser("grasp-sim", help="affordance-constrained vs baseline grasping on simulated tools (MuJoCo)")
+    g.add_argument("--trials", type=int, default=20)
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--modes", nargs="+", default=["task", "baseline", "handover"])
+    g.add_argument("--tools", nargs="+", default=None)
+    g.add_argument("--json", action="store_true")
+    g.set_defaults(func=cmd_grasp_sim)

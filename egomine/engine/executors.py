@@ -6,8 +6,13 @@ results are the same bytes on every executor because each item depends only on i
 
 from __future__ import annotations
 
+import os
+import socket
+import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
@@ -77,3 +82,53 @@ def make_executor(kind: str, workers: int, address: str | None = None):
     if kind == "process" or workers > 1:
         return ProcessExecutor(workers)
     return LocalExecutor()
+
+
+# -- concurrent runs on one store ---------------------------------------------------------------
+def _alive(entry: Path) -> bool:
+    """Whether the run that registered ``entry`` (``<host>-<pid>``) still runs; stale entries go."""
+    host, _, pid = entry.name.rpartition("-")
+    if host != socket.gethostname():
+        return True  # another machine's run: it removes its own entry
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        entry.unlink(missing_ok=True)  # a killed run's entry
+        return False
+    except PermissionError:
+        return True  # exists, owned by another user
+    except ValueError:
+        return False  # not a run entry
+    return True
+
+
+@contextmanager
+def registered_run(store_root: Path) -> Iterator[tuple[int, int]]:
+    """Register this run in ``<store>/runs/`` while it lasts; yields (rank, live runs), ranked by
+    start time, so concurrent runs on one store can start on different items."""
+    runs = Path(store_root) / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    me = runs / f"{socket.gethostname()}-{os.getpid()}"
+    me.write_text(f"{time.time():.6f}")
+    try:
+        live = []
+        for e in runs.iterdir():
+            if not e.name.startswith(".") and _alive(e):
+                try:
+                    live.append((float(e.read_text() or 0), e.name))
+                except (OSError, ValueError):
+                    continue  # an entry being written or removed right now
+        names = [n for _, n in sorted(live)]
+        yield (names.index(me.name) if me.name in names else 0), max(len(names), 1)
+    finally:
+        me.unlink(missing_ok=True)
+
+
+def spread(items: list[Item], rank: int, runs: int) -> list[Item]:
+    """The items rotated to start at this run's share: runs started on one store work on different
+    items first and meet only where another has finished, which the store's lookup then skips.
+    The order of items never changes a result, only which run computes it."""
+    if runs <= 1 or not items:
+        return items
+    k = (rank % runs) * len(items) // runs
+    return items[k:] + items[:k]

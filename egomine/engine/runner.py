@@ -266,12 +266,14 @@ def run_pipeline(
     chosen = select_items(item_list, items)
     summary.items = len(chosen)
     if item_stages and chosen:
-        from egomine.engine.executors import make_executor
+        from egomine.engine.executors import make_executor, registered_run, spread
 
         ex = make_executor(executor or manifest.executor.kind, workers or manifest.executor.workers,
                            manifest.executor.address)
-        for item_id, events in ex.map_items(run, chosen, item_stages, forced, fail_fast, progress):
-            summary.merge(item_id, events)
+        with registered_run(run.store.root) as (rank, runs):
+            order = spread(chosen, rank, runs)  # concurrent runs on one store start apart
+            for item_id, events in ex.map_items(run, order, item_stages, forced, fail_fast, progress):
+                summary.merge(item_id, events)
     for attempt in range(len(chosen) + 1):
         try:
             _finalize(run, item_stages, chosen, summary)

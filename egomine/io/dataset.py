@@ -6,12 +6,16 @@ Layouts under ``root``:
   ``<detections>/PXX/PXX_YY.pkl`` (the official HOA release, normalised coordinates).
 * ego4d / generic — the same without the participant folder (``rgb_frames/<id>/``,
   ``videos/<id>.mp4``) when rows have no participant id; detections ``<detections>/<id>.jsonl``
-  in pixels of ``detection_size``.
+  in pixels of ``detection_size``. Ego4D videos are looked for first in ``v2/full_scale/<uid>.mp4``
+  (or ``video_dir``); Ego4D detections are the FHO critical-frame boxes merged with the JSON
+  lines where both exist. Generic narrations may be the simple CSV of ``egomine.io.generic``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import json
 import os
 from pathlib import Path
 from typing import Literal, Protocol
@@ -19,14 +23,32 @@ from typing import Literal, Protocol
 import pydantic
 
 from egomine.errors import InputError, ManifestError
-from egomine.io.detections import read_detections_jsonl, threshold_detections
-from egomine.io.ego4d import FhoAction, read_ego4d_narrations, read_fho
-from egomine.io.epic import ClassTable, NarrationTable, read_classes, read_narrations, read_video_info
+from egomine.io.detections import merge_detections, read_detections_jsonl, threshold_detections
+from egomine.io.ego4d import (
+    CRITICAL_FRAMES,
+    EGO4D_FPS,
+    FhoAction,
+    FhoDetections,
+    match_action,
+    read_ego4d_narrations,
+    read_fho,
+)
+from egomine.io.epic import (
+    ClassTable,
+    NarrationTable,
+    _records,
+    frame_rate_for,
+    is_epic_video_id,
+    read_classes,
+    read_narrations,
+    read_video_info,
+)
 from egomine.io.frames import FrameSource, RgbFramesFolder, RgbFramesTar, VideoFile, open_frame_source
+from egomine.io.generic import is_generic_header, read_generic_narrations
 from egomine.io.hoa import HOADetections
 from egomine.io.paths import safe_join, validate_id
 from egomine.io.problems import InputProblem
-from egomine.types import FrameDetections, VideoInfo
+from egomine.types import FrameDetections, Narration, VideoInfo
 
 _SHA_CACHE: dict[tuple[str, int, int], str] = {}
 
@@ -45,6 +67,12 @@ class DatasetConfig(pydantic.BaseModel, extra="forbid"):
     hand_threshold: float = 0.5
     object_threshold: float = 0.5
     fho: str | None = None
+    # Folder under root of <video_id>.mp4 files, the only place looked at when set. Unset: the
+    # format's layout (ego4d: v2/full_scale/, then videos/ and rgb_frames/ as for generic).
+    video_dir: str | None = None
+    # generic only: rate F (frames/s) frame numbers count at; needed for frames folders (default: a
+    # video file's own rate, the EPIC rule for EPIC-style ids). EPIC follows its rule, Ego4D is 30.
+    frame_rate: float | None = pydantic.Field(None, gt=0)
 
 
 class DetectionSource(Protocol):
@@ -75,6 +103,20 @@ class JsonlDetections:
         return self._frames.get(frame) or FrameDetections(frame=frame)
 
 
+class MergedDetections:
+    """Annotated detections (FHO) where a frame has them, completed by a detector's (merge_detections)."""
+
+    def __init__(self, primary: DetectionSource, secondary: DetectionSource):
+        self.primary, self.secondary = primary, secondary
+
+    def __len__(self) -> int:
+        return max(len(self.primary), len(self.secondary))
+
+    def get(self, frame: int) -> FrameDetections:
+        p, s = self.primary.get(frame), self.secondary.get(frame)
+        return merge_detections(p, s) if p.hands or p.objects else s
+
+
 def file_sha256(path: Path) -> str:
     """sha256 of a file's bytes, cached within the process by (path, size, mtime)."""
     st = os.stat(path)
@@ -98,6 +140,8 @@ class Dataset:
         self._detections: dict[str, DetectionSource] = {}
         self._video_info: dict[str, VideoInfo] | None = None
         self._folder_stats: dict[str, tuple[int, int]] = {}
+        self._fho: list[FhoAction] | None = None
+        self._fho_by_video: dict[str, list[FhoAction]] | None = None
 
     # ------------------------------------------------------------ annotations
 
@@ -108,8 +152,14 @@ class Dataset:
             raise ManifestError(field, str(e)) from e
 
     def _read_narration_file(self, i: int) -> NarrationTable:
-        reader = read_ego4d_narrations if self.config.format == "ego4d" else read_narrations
-        return reader(self._path(self.config.narrations[i], f"narrations[{i}]"))
+        path = self._path(self.config.narrations[i], f"narrations[{i}]")
+        if self.config.format == "ego4d":
+            return read_ego4d_narrations(path)
+        if self.config.format == "generic":
+            header = next(_records(path), (1, []))[1]
+            if is_generic_header(header):
+                return read_generic_narrations(path, self.frame_rate)
+        return read_narrations(path)
 
     @staticmethod
     def _merge(parts: list[NarrationTable]) -> NarrationTable:
@@ -160,7 +210,28 @@ class Dataset:
         return self._video_info
 
     def fho(self) -> list[FhoAction]:
-        return read_fho(self._path(self.config.fho, "fho")) if self.config.fho else []
+        """The FHO narrated actions (read once; [] without an ``fho`` file)."""
+        if self._fho is None:
+            self._fho = read_fho(self._path(self.config.fho, "fho")) if self.config.fho else []
+        return self._fho
+
+    def fho_actions(self, video_id: str) -> list[FhoAction]:
+        if self._fho_by_video is None:
+            by: dict[str, list[FhoAction]] = {}
+            for a in self.fho():
+                by.setdefault(a.video_uid, []).append(a)
+            self._fho_by_video = by
+        return self._fho_by_video.get(video_id, [])
+
+    def critical_frames(self, video_id: str, narration: Narration) -> dict[str, int] | None:
+        """Annotated critical frames (FHO, egomine numbers, in time order) of the action a narration
+        names; None where there is no FHO file or no matching action."""
+        if not self.config.fho:
+            return None
+        a = match_action(narration, self.fho_actions(video_id))
+        if a is None or not a.critical_frames:
+            return None
+        return {k: a.critical_frames[k] for k in CRITICAL_FRAMES if k in a.critical_frames}
 
     def video_ids(self) -> list[str]:
         return sorted({n.video_id for n in self.narrations().rows})
@@ -179,10 +250,42 @@ class Dataset:
     def frames(self, video_id: str) -> FrameSource:
         """The video's frame source, opened on first use and cached."""
         if video_id not in self._frames:
-            self._frames[video_id] = open_frame_source(
-                self.root, self.participant_of(video_id), video_id, prefer=self.config.frames
-            )
+            self._frames[video_id] = self._open_frames(video_id)
         return self._frames[video_id]
+
+    def _open_frames(self, video_id: str) -> FrameSource:
+        c = self.config
+        vid = validate_id(video_id, "video_id")
+        rate = {"ego4d": EGO4D_FPS, "generic": c.frame_rate}.get(c.format)
+        folder = c.video_dir or ("v2/full_scale" if c.format == "ego4d" else None)
+        path = self._path(f"{folder}/{vid}.mp4", "video_dir") if folder else None
+        if path is not None and path.is_file():
+            return VideoFile(path, rate)
+        if c.video_dir:
+            raise InputError(path, f"no video file for video {vid}")
+        try:
+            return open_frame_source(self.root, self.participant_of(vid), vid, prefer=c.frames, frame_rate=rate)
+        except InputError as e:
+            if path is None:
+                raise
+            raise InputError(path, f"no video file for video {vid} (also tried: {e.reason})") from e
+
+    def frame_rate(self, video_id: str) -> float:
+        """Rate F (frames/s) at which the video's frame numbers count."""
+        c = self.config
+        if c.format == "ego4d":
+            return float(EGO4D_FPS)
+        if c.format == "generic" and c.frame_rate:
+            return float(c.frame_rate)
+        if is_epic_video_id(video_id):
+            return float(frame_rate_for(video_id))
+        src = self.frames(video_id)
+        if isinstance(src, VideoFile):
+            return src.frame_rate
+        if c.format == "epic100":
+            return 30.0
+        raise ManifestError("dataset.frame_rate", f"needed for the frames folder of video {video_id} "
+                            "(a folder of JPEGs has no rate of its own)")
 
     def detection_path(self, video_id: str) -> Path:
         if self.config.detections is None:
@@ -195,20 +298,37 @@ class Dataset:
         return self._path(f"{self.config.detections}/{video_id}.jsonl", "detections")
 
     def detections(self, video_id: str) -> DetectionSource:
-        """Detections of the video in pixels of its frame source (opened on first use and cached)."""
+        """Detections of the video in pixels of its frame source (opened on first use and cached).
+
+        Ego4D with an FHO file: the annotated critical-frame boxes, completed by the JSON-lines file
+        where there is one; either alone is enough."""
         if video_id not in self._detections:
-            path = self.detection_path(video_id)
-            if not path.is_file():
-                raise InputError(path, f"no detections file for video {video_id}")
-            size = self.frames(video_id).size
             c = self.config
-            if c.format == "epic100":
-                # Normalised coordinates: decode straight into this source's pixels.
-                src: DetectionSource = HOADetections(path, *size, c.hand_threshold, c.object_threshold)
+            if c.format == "ego4d" and c.fho:
+                fho = FhoDetections(self.fho_actions(validate_id(video_id, "video_id")))
+                path = self.detection_path(video_id) if c.detections is not None else None
+                if path is not None and path.is_file():
+                    src: DetectionSource = MergedDetections(fho, self._read_detections(video_id, path))
+                elif fho.frames():
+                    src = fho
+                else:
+                    raise InputError(path or self._path(c.fho, "fho"),
+                                     f"no FHO boxes and no detections file for video {video_id}")
             else:
-                src = JsonlDetections(path, c.detection_size, size, c.hand_threshold, c.object_threshold)
+                path = self.detection_path(video_id)
+                if not path.is_file():
+                    raise InputError(path, f"no detections file for video {video_id}")
+                src = self._read_detections(video_id, path)
             self._detections[video_id] = src
         return self._detections[video_id]
+
+    def _read_detections(self, video_id: str, path: Path) -> DetectionSource:
+        size = self.frames(video_id).size
+        c = self.config
+        if c.format == "epic100":
+            # Normalised coordinates: decode straight into this source's pixels.
+            return HOADetections(path, *size, c.hand_threshold, c.object_threshold)
+        return JsonlDetections(path, c.detection_size, size, c.hand_threshold, c.object_threshold)
 
     def fingerprint(self, video_id: str) -> dict:
         """A small stable dict naming a video's inputs, for cache keys.
@@ -242,7 +362,12 @@ class Dataset:
             p = self.detection_path(video_id)
             if p.is_file():
                 det = {"path": p.relative_to(self.root).as_posix(), "sha256": file_sha256(p)}
-        return {"video_id": video_id, "format": self.config.format, "frames": fr, "detections": det}
+        out = {"video_id": video_id, "format": self.config.format, "frames": fr, "detections": det}
+        if self.config.fho:
+            # This video's annotated actions only: another video's edits leave its items' keys alone.
+            actions = [dataclasses.asdict(a) for a in self.fho_actions(video_id)]
+            out["fho"] = hashlib.sha256(json.dumps(actions, sort_keys=True).encode()).hexdigest()
+        return out
 
     # ------------------------------------------------------------ check
 
@@ -288,7 +413,7 @@ class Dataset:
                         f"has {frames.num_frames} frames",
                     )
                 )
-            if self.config.detections is None:
+            if self.config.detections is None and not self.config.fho:
                 continue
             dets = attempt(self.detections, vid)
             if dets is not None and len(dets) < frames.num_frames and self.config.format == "epic100":
@@ -299,7 +424,8 @@ class Dataset:
                         f"{len(dets)} detection frames for {frames.num_frames} video frames",
                     )
                 )
-        return problems
+        # One cause (an unreadable FHO file, say) can surface through several readers: report it once.
+        return list(dict.fromkeys(problems))
 
     def close(self) -> None:
         for src in self._frames.values():

@@ -310,11 +310,14 @@ def write_video_mp4(path: Path, frames: Iterable[np.ndarray], fps: float, *, crf
         tmp.unlink(missing_ok=True)
 
 
-def open_frame_source(root: Path, participant_id: str, video_id: str, prefer: str = "auto") -> FrameSource:
+def open_frame_source(root: Path, participant_id: str, video_id: str, prefer: str = "auto",
+                      frame_rate: float | None = None) -> FrameSource:
     """Open a video's frames in the EPIC layout: rgb_frames folder, rgb_frames tar, or videos/*.MP4.
 
     ``prefer`` is "rgb_frames", "videos" or "auto" (rgb_frames first, then videos). An empty
     ``participant_id`` means a layout without participant folders (``root/rgb_frames/<id>``...).
+    ``frame_rate`` is the rate a video file's frames count at (None: the EPIC rule for EPIC ids,
+    else the stream's own rate).
     """
     pid = validate_id(participant_id, "participant_id") if participant_id else ""
     vid = validate_id(video_id, "video_id")
@@ -326,7 +329,9 @@ def open_frame_source(root: Path, participant_id: str, video_id: str, prefer: st
         if kind == "tar" and path.is_file():
             return RgbFramesTar(path)
         if kind == "video" and path.is_file():
-            return VideoFile(path, frame_rate_for(vid) if is_epic_video_id(vid) else None)
+            if frame_rate is None and is_epic_video_id(vid):
+                frame_rate = frame_rate_for(vid)
+            return VideoFile(path, frame_rate)
     tried = [p for _, p in frame_candidates(root, pid, vid, prefer)]
     raise InputError(tried[0], f"no frames for video {vid}; tried {', '.join(map(str, tried))}")
 

@@ -15,11 +15,7 @@ def test_replicated_dataset_has_copies_of_every_item(synth_root, tmp_path):
     assert not table.problems
     ids = [n.narration_id for n in table.rows]
     assert len(ids) == len(set(ids)) == 3 * len(read_narrations(synth_root / "EPIC_100_train.csv").rows)
-    m = make_manifest(root, tmp_path / "s3")
-    run_pipeline(m, "clips", progress=False)
-    # The clips stage counts items only in the item stages' summary; ask the store.
-    summary = run_pipeline(m, "detect", progress=False, items=["*"])
-    assert summary.items == 3 * base
+    assert run_pipeline(make_manifest(root, tmp_path / "s3"), "clips", progress=False).items == 3 * base
     assert (synth_root / "EPIC_100_train.csv").read_text() != (root / "EPIC_100_train.csv").read_text()
 
 
