@@ -152,6 +152,9 @@ def format_scale(res: dict) -> str:
         lines.append(f"| throughput {k} | {v['items_per_min']} items/min ({v['items']} items, {v['run_s']} s) |")
     lines.append(f"| no-op re-run per 1,000 cached items | {n['s_per_1000_items']} s "
                  f"({n['items']} items in {n['run_s']} s, fixed cost {n['fixed_s']} s) |")
+    if "real_items" in n:
+        r = n["real_items"]
+        lines.append(f"| no-op re-run of {r['items']} mined items (all stages ok) | {r['run_s']} s |")
     return "\n".join(lines)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -103,8 +104,11 @@ def cmd_models(args) -> int:
     backends = None
     if args.manifest:
         backends = {k: v.model_dump() for k, v in _manifest(args).backends.items()}
-    for row in list_backends(backends):
-        print("  ".join(f"{k}={v}" for k, v in row.items()))
+    print(f"{'capability':<11}{'backend':<16}{'weights':<9}{'chosen':<8}{'found':<7}description")
+    for r in list_backends(backends):
+        found = "" if r.get("weights") is None else ("yes" if r.get("weights_exists") else "NO")
+        print(f"{r['capability']:<11}{r['name']:<16}{'needs' if r.get('needs_weights') else '-':<9}"
+              f"{'yes' if r.get('selected') else '':<8}{found:<7}{r.get('description', '')}")
     return 0
 
 
@@ -184,6 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     except EgomineError as e:
         print(f"egomine: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `egomine status | head`: the reader left, nothing is wrong
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - keep interpreter shutdown quiet
+        return 0
     except KeyboardInterrupt:
         print("egomine: interrupted; finished results are kept in the store", file=sys.stderr)
         return 130

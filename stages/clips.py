@@ -11,7 +11,7 @@ from egomine.engine.outcome import Outcome, ok
 from egomine.types import Narration
 
 NAME = "clips"
-VERSION = 1
+VERSION = 2
 SCOPE = "dataset"
 INPUTS = ()
 PARAMS = {
@@ -76,7 +76,7 @@ def run(ctx) -> Outcome:
                         use = later
                         break
             unpaired += use is None
-            items.append({
+            item = {
                 "id": take.narration_id,
                 "video_id": video_id,
                 "participant_id": take.participant_id,
@@ -84,7 +84,13 @@ def run(ctx) -> Outcome:
                 "affordance": affordance or vocab.TOOL_AFFORDANCE[tool],
                 "take": _brief(take),
                 "use": _brief(use) if use else None,
-            })
+            }
+            # Human-checked contact / pre-contact frames (Ego4D FHO), where the dataset has them.
+            for which, n in (("take", take), ("use", use)):
+                critical = ctx.dataset.critical_frames(video_id, n) if n else None
+                if critical:
+                    item[which]["critical_frames"] = critical
+            items.append(item)
     if sel.get("max_items"):
         items = items[: sel["max_items"]]
     return ok({"items": items, "problems": [str(p) for p in table.problems]},

@@ -2,7 +2,9 @@
 
 The contact frame is the first frame from the narration start (minus a tolerance) where the
 active hand is in portable/stationary contact and overlaps its object's box; the active hand is
-the one with the most contact votes in the window (portable counts more than stationary).
+the one with the most contact votes in the window (portable counts more than stationary). An
+annotated contact frame (Ego4D FHO, egomine.mining.critical) is taken instead where its hand
+meets its object; ``contact_source`` says which path was taken.
 """
 
 from __future__ import annotations
@@ -11,10 +13,11 @@ from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import mask_to_png
 from egomine.mining import dets
 from egomine.mining.contact import contact_points
+from egomine.mining.critical import annotated_contact
 from egomine.types import box_intersection
 
 NAME = "contact"
-VERSION = 2
+VERSION = 3
 INPUTS = ("detect",)
 BACKENDS = ("segment",)
 PARAMS = {
@@ -35,7 +38,11 @@ def run(ctx) -> Outcome:
     start = ctx.item.data["take"]["start_frame"]
     first = start - round(p.tolerance_s * det["frame_rate"])
     search = [frames[f] for f in sorted(frames) if f >= first]
-    side, votes = dets.vote_active_side(search, p.portable_weight, p.stationary_weight)
+    annotated = annotated_contact(frames, ctx.item.data["take"].get("critical_frames"), p.overlap_margin_px)
+    if annotated is not None:  # human-checked: the one frame searched
+        search, side, votes = [annotated[0]], annotated[1], {}
+    else:
+        side, votes = dets.vote_active_side(search, p.portable_weight, p.stationary_weight)
     if side is None:
         return skip("no_contact_state", frames_searched=len(search), **votes)
     for d in search:
@@ -59,6 +66,8 @@ def run(ctx) -> Outcome:
         "contact_frame": d.frame, "side": int(side), "hand_box": hand.box, "hand_state": int(hand.state),
         "object_box": obj.box, "object_score": obj.score, "overlap_box": overlap,
         "contact_points": points, "points_path": path, "hand_mask_score": hand_seg.score,
+        "contact_source": "fho" if annotated is not None else "detections",
     }
     return ok(data, {"hand_mask": mask_to_png(hand_seg.mask)}, frame_offset=d.frame - start,
-              hand_mask_area=int(hand_seg.mask.sum()), points=len(points), **numbers, **votes)
+              hand_mask_area=int(hand_seg.mask.sum()), points=len(points), annotated_contact=int(annotated is not None),
+              **numbers, **votes)

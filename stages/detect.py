@@ -8,9 +8,10 @@ from __future__ import annotations
 
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.mining import dets
+from egomine.mining.critical import window_frames
 
 NAME = "detect"
-VERSION = 1
+VERSION = 2
 INPUTS = ()
 PARAMS = {
     "before_s": 2.0,  # seconds searched before a narration's start (pre-contact frames lie there)
@@ -25,7 +26,7 @@ def run(ctx) -> Outcome:
     video = item["video_id"]
     source = ctx.dataset.frames(video)
     det_source = ctx.dataset.detections(video)
-    rate = dets.frame_rate(video)
+    rate = ctx.dataset.frame_rate(video)
     before, after = round(ctx.params.before_s * rate), round(ctx.params.after_s * rate)
     out = {"size": list(source.size), "frame_rate": rate}
     counts = {}
@@ -34,6 +35,8 @@ def run(ctx) -> Outcome:
         if clip is None:
             continue
         frames = dets.window(clip["start_frame"], before, after, source.num_frames)
+        # Annotated critical frames (Ego4D FHO) may lie outside the window: they are searched too.
+        frames = window_frames(frames, clip.get("critical_frames"), source.num_frames) if frames else frames
         if not frames:
             return skip("window_outside_video", which=which, start_frame=clip["start_frame"],
                         num_frames=source.num_frames)

@@ -4,7 +4,9 @@ and the contact points projected into it and snapped into the object.
 Walks back from the contact frame to frames where the active hand is not in contact and an
 object box of similar area is free of hands; the homography from features outside hands, near
 the object, must pass the limits, carry the contact box onto the candidate box, and agree with
-the chain of consecutive-frame estimates. Every rejection is counted in the numbers.
+the chain of consecutive-frame estimates. Every rejection is counted in the numbers. Annotated
+pre-contact frames (Ego4D FHO ``pre_frame``, ``pre_15``...; egomine.mining.critical) are tried
+first, wherever they lie; ``precontact_source`` says whether the frame taken is one of them.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from egomine.geometry.homography import HomographyLimits, check_homography, proj
 from egomine.geometry.masks import mask_box, mask_to_png
 from egomine.geometry.sampling import snap_into_mask
 from egomine.mining import dets
+from egomine.mining.critical import annotated_first, annotated_precontact
 from egomine.mining.plate import change_mask, plate_frames
 from egomine.mining.precontact import (
     HomographyConfig,
@@ -31,7 +34,7 @@ from egomine.mining.precontact import (
 from egomine.types import box_iou
 
 NAME = "precontact"
-VERSION = 6
+VERSION = 7
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -108,8 +111,11 @@ def run(ctx) -> Outcome:
     det, con = ctx.inputs["detect"].data, ctx.inputs["contact"].data
     frames = dets.load_window(det, "take")
     cf, box_c = con["contact_frame"], tuple(con["object_box"])
-    cands = candidate_frames(frames, cf, con["side"], box_c, max_back=round(p.max_back_s * det["frame_rate"]),
+    max_back = round(p.max_back_s * det["frame_rate"])
+    annotated = annotated_precontact(ctx.item.data["take"].get("critical_frames"), cf)
+    cands = candidate_frames(frames, cf, con["side"], box_c, max_back=max([max_back] + [cf - f for f in annotated]),
                              max_area_ratio=p.max_area_ratio, hand_clearance_px=p.hand_clearance_px)
+    cands = annotated_first(cands, annotated, cf, max_back)
     if not cands:
         return skip("object_never_visible", contact_frame=cf, frames_searched=round(p.max_back_s * det["frame_rate"]))
     feats = RegionFeatures(ctx.dataset.frames(ctx.item.data["video_id"]), frames, box_c, _config(p))
@@ -147,10 +153,12 @@ def run(ctx) -> Outcome:
         "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,
         "matches_contact": pa[est.inliers] if len(pa) else [], "matches_pre": pb[est.inliers] if len(pb) else [],
         "object_mask_score": obj_score, "object_mask_source": source,
+        "precontact_source": "fho" if f in annotated else "detections",
     }
     numbers = {k: v for k, v in last.items() if k != "candidate_frame"}
     numbers.update(frames_back=cf - f, candidates=len(cands), n_matches=est.n_matches, n_inliers=est.n_inliers,
                    inlier_ratio=est.inlier_ratio, reproj_error_px=est.reproj_error_px,
                    points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
+                   annotated_candidates=sum(c[0] in annotated for c in cands), annotated_precontact=int(f in annotated),
                    **{f"rejected_{k}": v for k, v in rejected.items()})
     return ok(data, {"object_mask": mask_to_png(obj_mask)}, **numbers)

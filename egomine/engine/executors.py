@@ -10,7 +10,7 @@ import os
 import socket
 import time
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -21,6 +21,7 @@ from egomine.engine.context import Item, RunContext
 from egomine.engine.stage import discover
 
 _WORKER: dict[str, Any] = {}
+IN_FLIGHT_PER_WORKER = 2  # one running, one queued: a worker never waits on the driver
 
 
 def _progress(total: int, enabled: bool) -> tqdm:
@@ -63,13 +64,27 @@ class ProcessExecutor:
         # spawn: no forked copies of OpenCV/torch thread pools or open file handles.
         with ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
                                  initargs=(run.manifest, _package(run))) as pool, _progress(len(items), progress) as bar:
-            futures = [pool.submit(_work, it, plan, force, fail_fast) for it in items]
+            # A bounded number of items in flight: memory does not grow with the number of items.
+            queue, pending = iter(items), set()
+
+            def submit() -> None:
+                it = next(queue, None)
+                if it is not None:
+                    pending.add(pool.submit(_work, it, plan, force, fail_fast))
+
+            for _ in range(IN_FLIGHT_PER_WORKER * self.workers):
+                submit()
             try:
-                for fut in as_completed(futures):
-                    yield fut.result()
-                    bar.update(1)
+                while pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        pending.discard(fut)
+                        result = fut.result()
+                        submit()
+                        yield result
+                        bar.update(1)
             except BaseException:
-                for f in futures:
+                for f in pending:
                     f.cancel()
                 raise
 

@@ -6,9 +6,10 @@ filesystem on a cluster); results are the same bytes as in-process because each 
 only on its inputs. At most ``2 * workers`` items are in flight, so the driver holds a bounded
 number of pending results however many items there are.
 
-``address`` names a running cluster (``ray://...``, ``auto`` or ``host:port``); without it a local
-instance with ``num_cpus=workers`` is started and shut down again when the run ends. An already
-initialised Ray (a test, a notebook) is used as it is and left running.
+``address`` names a running cluster (``ray://...``, ``auto`` or ``host:port``) whose nodes have
+egomine installed and see the store and dataset paths; without it a local instance with
+``num_cpus=workers`` is started and shut down again when the run ends. An already initialised Ray
+(a test, a notebook) is used as it is and left running.
 """
 
 from __future__ import annotations
@@ -17,10 +18,8 @@ from collections.abc import Iterator
 from typing import Any
 
 from egomine.engine.context import Item, RunContext
-from egomine.engine.executors import _package, _progress
+from egomine.engine.executors import IN_FLIGHT_PER_WORKER, _package, _progress
 from egomine.engine.stage import discover
-
-IN_FLIGHT_PER_WORKER = 2  # one running, one queued: the actor never waits on the driver
 
 
 def _ray():
@@ -66,7 +65,10 @@ class RayExecutor:
         ray = _ray()
         owned = self._init()
         worker_cls = ray.remote(num_cpus=1)(_ItemWorker)
-        actors = [worker_cls.remote(run.manifest, _package(run)) for _ in range(min(self.workers, len(items)))]
+        # No more actors than CPUs: an actor that cannot be placed would hold its items forever.
+        cpus = int(ray.cluster_resources().get("CPU", self.workers))
+        n = max(1, min(self.workers, len(items), cpus))
+        actors = [worker_cls.remote(run.manifest, _package(run)) for _ in range(n)]
         pending: dict[Any, Any] = {}  # object ref -> the actor running it
         queue = iter(items)
 

@@ -276,24 +276,25 @@ def match_action(n: Narration, actions: Sequence[FhoAction], tolerance_frames: i
 def action_detections(a: FhoAction) -> dict[int, FrameDetections]:
     """Detections at an action's annotated critical frames (score 1): hands, object of change, tool.
 
-    Before contact (``pre_*``) the hands are not in contact (annotated so); from ``contact_frame``
-    on a hand whose box meets the tool box (else the object-of-change box) holds it, with the
-    offset pointing at that box, as the hand-object detector would say."""
+    A hand whose box meets the ``tool`` box holds that tool (in any frame: the tool is in hand before
+    it meets its object). Otherwise, from ``contact_frame`` on, a hand whose box meets the object of
+    change holds it; before contact (``pre_*``, annotated so) it does not. The offset points at the
+    held box, as the hand-object detector's would."""
     out: dict[int, FrameDetections] = {}
     for ft, boxes in a.boxes.items():
         frame = a.critical_frames.get(ft)
         if frame is None or not boxes:
             continue
         objects = tuple(ObjectDetection(b.box, 1.0) for b in boxes if b.object_type in ("object_of_change", "tool"))
-        held = next((b.box for b in boxes if b.object_type == "tool"), None) or next(
-            (b.box for b in boxes if b.object_type == "object_of_change"), None)
+        tools = [b.box for b in boxes if b.object_type == "tool"]
+        changed = [] if ft in PRE_FRAMES else [b.box for b in boxes if b.object_type == "object_of_change"]
         hands = []
         for b in boxes:
             if b.object_type not in _HAND_SIDES:
                 continue
-            touching = ft not in PRE_FRAMES and held is not None and box_intersection(b.box, held) is not None
+            held = next((o for o in tools + changed if box_intersection(b.box, o) is not None), None)
             state, offset = HandState.NO_CONTACT, (0.0, 0.0)
-            if touching:
+            if held is not None:
                 (hx, hy), (ox, oy) = box_centre(b.box), box_centre(held)
                 state, offset = HandState.PORTABLE_OBJECT, (ox - hx, oy - hy)
             hands.append(HandDetection(b.box, 1.0, state, _HAND_SIDES[b.object_type], offset))
