@@ -5,7 +5,9 @@ copied under new ids, the frames hard-linked, so every copy is a real item with 
 
 - the no-op re-run time per 1,000 cached items (every stage a cache hit);
 - throughput with 1 worker (in-process), 2 worker processes, and Ray with 2 actors;
-- peak memory (RSS of the run's process) for 1x and 10x the items, to show it does not grow.
+- peak memory (RSS of the run's process) for 1x and 10x the items, to show it does not grow;
+- crash-safe resume: ``kill_and_resume`` SIGKILLs a real ``egomine run`` at seeded random moments
+  (the test suite does 20 kills, the benchmark more) and checks the resumed store.
 
 Every run is a child process, so peak RSS is that run's alone and imports are counted in wall time.
 """
@@ -17,12 +19,18 @@ import csv
 import io
 import json
 import os
+import random
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+import yaml
+
+from egomine.engine.store import Store
 
 NARRATIONS = "EPIC_100_train.csv"
 
@@ -79,6 +87,100 @@ def _child_main(root: str, store: str, executor: str, workers: int) -> None:
                       "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}))
 
 
+# -- crash-safe resume ------------------------------------------------------------------------
+def store_state(store: Path) -> dict:
+    """What two stores must agree on after any executor, worker count or kill: the latest key per
+    (stage, item), every record's meaning (not its timings), object names and shard bytes.
+    Temporary ``.tmp-*`` files of killed writers are not part of it."""
+    store = Path(store)
+
+    def files(sub: str) -> list[Path]:
+        return sorted(p for p in (store / sub).rglob("*") if p.is_file() and not p.name.startswith(".tmp-"))
+
+    records = {}
+    for p in files("records"):
+        r = json.loads(p.read_bytes())
+        records[r["stage"], r["key"]] = (r["item"], r["status"], r["reason"], r["outputs"])
+    return {
+        "latest": {str(p.relative_to(store / "latest")): json.loads(p.read_bytes())["key"] for p in files("latest")},
+        "records": records,
+        "objects": [p.name for p in files("objects")],
+        "shards": {p.name: p.read_bytes() for p in files("shards")},
+    }
+
+
+def write_manifest(path: Path, root: Path, store: Path, **extra) -> Path:
+    """A manifest file for ``egomine run`` on an EPIC-100 layout dataset at ``root``."""
+    data = {"name": "test", "store": str(store),
+            "dataset": {"root": str(root), "narrations": ["EPIC_100_train.csv"],
+                        "verb_classes": "EPIC_100_verb_classes.csv", "noun_classes": "EPIC_100_noun_classes.csv",
+                        "video_info": "EPIC_100_video_info.csv", "frames": "rgb_frames"}}
+    data.update(extra)
+    Path(path).write_text(yaml.safe_dump(data))
+    return Path(path)
+
+
+def _start(manifest: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "egomine.cli", "run", "shard", "-m", str(manifest), "-q"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def _finish(p: subprocess.Popen) -> None:
+    _, err = p.communicate(timeout=600)
+    if p.returncode != 0:
+        raise RuntimeError(f"egomine run failed:\n{err.decode()[-3000:]}")
+
+
+def _record_files(store: Path) -> set[tuple[str, str]]:
+    return {(p.parent.parent.name, p.stem) for p in (store / "records").rglob("*.json")
+            if not p.name.startswith(".tmp-")}
+
+
+def kill_and_resume(root: Path, work: Path, kills: int = 20, seed: int = 0) -> dict:
+    """Run ``shard`` on the dataset at ``root`` once uninterrupted, then again in fresh stores
+    killed ``kills`` times at moments drawn uniformly over the uninterrupted run's duration, each
+    kill followed by a re-run. Returns counts and every problem found (empty lists: all good)."""
+    work = Path(work)
+    if work.exists():
+        shutil.rmtree(work)  # every episode starts from an empty store
+    work.mkdir(parents=True)
+    t0 = time.perf_counter()
+    _finish(_start(write_manifest(work / "ref.yaml", root, work / "ref")))
+    duration = time.perf_counter() - t0
+    ref = store_state(work / "ref")
+    rng = random.Random(seed)
+    out = {"kills": 0, "episodes": 0, "run_s": round(duration, 2), "unreadable": [], "lost": [], "differ": []}
+    while out["kills"] < kills:
+        out["episodes"] += 1
+        store = work / f"run{out['episodes']}"
+        m = write_manifest(work / f"run{out['episodes']}.yaml", root, store)
+        seen: set[tuple[str, str]] = set()
+        while True:
+            p = _start(m)
+            if out["kills"] >= kills:
+                _finish(p)  # the last episode ends with an uninterrupted re-run
+                break
+            try:
+                p.wait(timeout=rng.uniform(0.0, duration))
+            except subprocess.TimeoutExpired:
+                p.send_signal(signal.SIGKILL)
+                p.wait()
+                out["kills"] += 1
+                s = Store(store)
+                now = _record_files(store)
+                # Nothing half-written reads as done, and no finished record went away.
+                out["unreadable"] += [f"{st}/{k}" for st, k in sorted(now) if s.read_record(st, k) is None]
+                out["lost"] += [f"{st}/{k}" for st, k in sorted(seen - now)]
+                seen = now
+                continue
+            _finish(p)  # finished before its kill time: the episode is complete
+            break
+        got = store_state(store)
+        out["lost"] += [f"{st}/{k}" for st, k in sorted(seen - set(got["records"]))]
+        out["differ"] += [f"episode {out['episodes']}: {part}" for part in ref if got[part] != ref[part]]
+    return out
+
+
 def _has_ray() -> bool:
     try:
         import ray  # noqa: F401
@@ -88,8 +190,8 @@ def _has_ray() -> bool:
 
 
 def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_copies: int = 4,
-                    noop_copies: int = 333, ray: bool = True, seed: int = 0) -> dict:
-    """Measure no-op re-runs, throughput and memory vs items; returns the numbers as a dict."""
+                    noop_copies: int = 333, ray: bool = True, kills: int = 50, seed: int = 0) -> dict:
+    """Measure no-op re-runs, throughput, memory vs items and kill/resume; returns the numbers."""
     from egomine.synth import generate
 
     own = out is None
@@ -135,6 +237,8 @@ def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_cop
         ok_rerun = _child(out / f"x{copies}", out / f"store-x{copies}", "local", 1)
         res["noop"]["real_items"] = {"items": ok_rerun["items"], "run_s": ok_rerun["run_s"],
                                      "executed": ok_rerun["executed"]}
+        if kills:
+            res["crash"] = kill_and_resume(base, out / "crash", kills=kills, seed=seed)
         return res
     finally:
         if own:
@@ -155,6 +259,11 @@ def format_scale(res: dict) -> str:
     if "real_items" in n:
         r = n["real_items"]
         lines.append(f"| no-op re-run of {r['items']} mined items (all stages ok) | {r['run_s']} s |")
+    if "crash" in res:
+        c = res["crash"]
+        bad = len(c["unreadable"]) + len(c["lost"]) + len(c["differ"])
+        lines.append(f"| SIGKILL at random moments, then resume | {c['kills']} kills in {c['episodes']} runs: "
+                     f"{'store identical to an uninterrupted run' if not bad else f'{bad} PROBLEMS'} |")
     return "\n".join(lines)
 
 
@@ -164,12 +273,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", help="keep the data and stores here (default: a temporary folder)")
     ap.add_argument("--copies", type=int, default=10)
     ap.add_argument("--no-ray", action="store_true")
+    ap.add_argument("--kills", type=int, default=50, help="SIGKILLs for the crash/resume check (0: skip)")
     ap.add_argument("--results", default="bench-results", help="folder for scale.json and scale.md")
     a = ap.parse_args(argv)
     if a.child:
         _child_main(a.child[0], a.child[1], a.child[2], int(a.child[3]))
         return 0
-    res = run_scale_bench(Path(a.out) if a.out else None, copies=a.copies, ray=not a.no_ray)
+    res = run_scale_bench(Path(a.out) if a.out else None, copies=a.copies, ray=not a.no_ray, kills=a.kills)
     results = Path(a.results)
     results.mkdir(parents=True, exist_ok=True)
     (results / "scale.json").write_text(json.dumps(res, indent=1))

@@ -93,9 +93,7 @@ class RayExecutor:
                     bar.update(1)
                     yield result
         finally:
-            for ref in pending:
-                ray.cancel(ref, force=True)
-            for a in actors:
+            for a in actors:  # also drops their queued items (force-cancel is not for actor tasks)
                 ray.kill(a)
             if owned:
                 ray.shutdown()

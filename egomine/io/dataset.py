@@ -247,15 +247,17 @@ class Dataset:
 
     # ------------------------------------------------------------ frames and detections
 
-    def frames(self, video_id: str) -> FrameSource:
-        """The video's frame source, opened on first use and cached."""
+    def frames(self, video_id: str, participant_id: str | None = None) -> FrameSource:
+        """The video's frame source, opened on first use and cached. ``participant_id`` None: the
+        narrations' (given, it is not looked up: the generic reader asks for rates while reading)."""
         if video_id not in self._frames:
-            self._frames[video_id] = self._open_frames(video_id)
+            self._frames[video_id] = self._open_frames(video_id, participant_id)
         return self._frames[video_id]
 
-    def _open_frames(self, video_id: str) -> FrameSource:
+    def _open_frames(self, video_id: str, participant_id: str | None) -> FrameSource:
         c = self.config
         vid = validate_id(video_id, "video_id")
+        pid = self.participant_of(vid) if participant_id is None else participant_id
         rate = {"ego4d": EGO4D_FPS, "generic": c.frame_rate}.get(c.format)
         folder = c.video_dir or ("v2/full_scale" if c.format == "ego4d" else None)
         path = self._path(f"{folder}/{vid}.mp4", "video_dir") if folder else None
@@ -264,14 +266,14 @@ class Dataset:
         if c.video_dir:
             raise InputError(path, f"no video file for video {vid}")
         try:
-            return open_frame_source(self.root, self.participant_of(vid), vid, prefer=c.frames, frame_rate=rate)
+            return open_frame_source(self.root, pid, vid, prefer=c.frames, frame_rate=rate)
         except InputError as e:
             if path is None:
                 raise
             raise InputError(path, f"no video file for video {vid} (also tried: {e.reason})") from e
 
-    def frame_rate(self, video_id: str) -> float:
-        """Rate F (frames/s) at which the video's frame numbers count."""
+    def frame_rate(self, video_id: str, participant_id: str | None = None) -> float:
+        """Rate F (frames/s) at which the video's frame numbers count (``participant_id`` as for frames)."""
         c = self.config
         if c.format == "ego4d":
             return float(EGO4D_FPS)
@@ -279,7 +281,7 @@ class Dataset:
             return float(c.frame_rate)
         if is_epic_video_id(video_id):
             return float(frame_rate_for(video_id))
-        src = self.frames(video_id)
+        src = self.frames(video_id, participant_id)
         if isinstance(src, VideoFile):
             return src.frame_rate
         if c.format == "epic100":
@@ -305,7 +307,7 @@ class Dataset:
         if video_id not in self._detections:
             c = self.config
             if c.format == "ego4d" and c.fho:
-                fho = FhoDetections(self.fho_actions(validate_id(video_id, "video_id")))
+                fho = FhoDetections(self.fho_actions(validate_id(video_id, "video_id")), self.frames(video_id).size)
                 path = self.detection_path(video_id) if c.detections is not None else None
                 if path is not None and path.is_file():
                     src: DetectionSource = MergedDetections(fho, self._read_detections(video_id, path))

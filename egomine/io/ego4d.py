@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from egomine.errors import InputError
+from egomine.io.detections import scale_detections
 from egomine.io.epic import NarrationTable
 from egomine.io.paths import validate_id
 from egomine.io.problems import InputProblem
@@ -303,13 +304,18 @@ def action_detections(a: FhoAction) -> dict[int, FrameDetections]:
 
 
 class FhoDetections:
-    """A DetectionSource of one video's FHO critical-frame boxes (other frames: nothing detected)."""
+    """A DetectionSource of one video's FHO critical-frame boxes (other frames: nothing detected).
 
-    def __init__(self, actions: Sequence[FhoAction]):
+    Boxes are in pixels of the annotated video (``video_metadata`` width x height); ``size`` rescales
+    them to the frames actually read (e.g. a downscaled copy)."""
+
+    def __init__(self, actions: Sequence[FhoAction], size: tuple[int, int] | None = None):
         self._frames: dict[int, FrameDetections] = {}
         for a in sorted(actions, key=lambda a: a.index):
+            sx = size[0] / a.width if size and a.width > 0 else 1.0
+            sy = size[1] / a.height if size and a.height > 0 else 1.0
             for f, d in action_detections(a).items():
-                self._frames.setdefault(f, d)
+                self._frames.setdefault(f, scale_detections(d, sx, sy) if (sx, sy) != (1.0, 1.0) else d)
 
     def __len__(self) -> int:
         return max(self._frames, default=0)

@@ -35,14 +35,17 @@ def time_to_frame(t_sec: float, rate: float) -> int:
 
 
 def _seconds(text: str, what: str) -> float:
-    v = float(text)
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
     if not math.isfinite(v) or v < 0:
         raise ValueError(f"{what} must be a finite number of seconds >= 0, got {text!r}")
     return v
 
 
-def read_generic_narrations(path: Path, frame_rate: Callable[[str], float]) -> NarrationTable:
-    """Read a simple narrations CSV; ``frame_rate(video_id)`` gives each video's F.
+def read_generic_narrations(path: Path, frame_rate: Callable[[str, str], float]) -> NarrationTable:
+    """Read a simple narrations CSV; ``frame_rate(video_id, participant_id)`` gives each video's F.
 
     Malformed rows (and rows of a video whose rate cannot be found) become problems with their line."""
     records = _records(path)
@@ -69,9 +72,10 @@ def read_generic_narrations(path: Path, frame_rate: Callable[[str], float]) -> N
             if stop < start:
                 raise ValueError(f"stop_sec {stop} before start_sec {start}")
             nouns = tuple(w.strip().lower() for w in row["noun"].split(";") if w.strip())
+            pid = validate_id(row["participant_id"], "participant_id") if row.get("participant_id") else ""
             if vid not in rates:
                 try:
-                    rates[vid] = float(frame_rate(vid))
+                    rates[vid] = float(frame_rate(vid, pid))
                 except (EgomineError, ValueError) as e:
                     rates[vid] = f"no frame rate for video {vid}: {e}"
             rate = rates[vid]
@@ -81,8 +85,7 @@ def read_generic_narrations(path: Path, frame_rate: Callable[[str], float]) -> N
             table.rows.append(Narration(
                 narration_id=validate_id(row.get("narration_id") or f"{vid}_{row_no}", "narration_id"),
                 video_id=vid,
-                participant_id=validate_id(row["participant_id"], "participant_id") if row.get("participant_id")
-                else "",
+                participant_id=pid,
                 start_frame=time_to_frame(start, rate),
                 stop_frame=time_to_frame(stop, rate),
                 start_sec=start,

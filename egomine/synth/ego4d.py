@@ -16,7 +16,8 @@ k(j) >= c (the truth's contact frames are first frames of an event); frame sets 
 k(j) is in the set. Ego4D numbers frames from 0: file frame numbers are j - 1.
 
 Critical frames: ``contact_frame`` the true contact, ``pre_frame`` the last valid pre-contact frame
-(else 2 frames before contact), ``pre_15/30/45`` 0.5 / 1 / 1.5 s before ``pre_frame`` (null before the
+whose hand box is clear of the tool box, as an annotator picks a frame plainly before the touch (else
+the first valid one, else 2 frames before contact), ``pre_15/30/45`` 0.5 / 1 / 1.5 s before ``pre_frame`` (null before the
 interaction's first frame), ``pnr_frame`` / ``post_frame`` 0.3 / 0.5 s after contact. For a tool use:
 the tool-use contact and pre-contact frames, with ``tool`` (the held tool) and ``object_of_change``
 (its target) boxes.
@@ -39,7 +40,7 @@ from egomine.io.hoa import HOADetections
 from egomine.io.paths import atomic_write
 from egomine.synth.camera import HEIGHT, WIDTH
 from egomine.synth.truth import GT_DIR, InteractionTruth, load_ground_truth
-from egomine.types import Box, FrameDetections, Narration
+from egomine.types import Box, FrameDetections, Narration, box_intersection
 
 _NAMESPACE = uuid.UUID("6d1a0f4e-8a43-4c35-9f0c-2f5b1f3c9e21")  # fixed: the same ids on every run
 STRUCTURED_VERBS = {"take": "take_(pick,_grab,_get)", "cut": "cut_(trim,_slice,_chop)",
@@ -93,9 +94,11 @@ def _xywh(box: Box) -> dict:
     return {"x": box[0], "y": box[1], "width": box[2] - box[0], "height": box[3] - box[1]}
 
 
-def _critical(contact: int, pre: list[int], first: int, last: int) -> dict[str, int | None]:
+def _critical(contact: int, pre: list[int], first: int, last: int, hand: dict[int, Box], obj: dict[int, Box]
+              ) -> dict[str, int | None]:
     """Critical frames (30 fps, 1-based) of one action, as the module docstring says."""
-    pre_frame = max(pre) if pre else max(first, contact - 2)
+    clear = [f for f in pre if f not in hand or f not in obj or box_intersection(hand[f], obj[f]) is None]
+    pre_frame = max(clear) if clear else min(pre) if pre else max(first, contact - 2)
     out: dict[str, int | None] = {"pre_frame": pre_frame, "contact_frame": contact,
                                   "pnr_frame": min(last, contact + 9), "post_frame": min(last, contact + 15)}
     for k in (45, 30, 15):
@@ -195,12 +198,13 @@ def write_ego4d(epic_root: Path, out: Path, *, detections: bool = True) -> Ego4d
             new = _retime_truth(gt, rt, uid, ids[gt.take_narration_id], ids.get(gt.tooluse_narration_id or ""))
             if take:
                 _write_truth(epic_root, out, gt, new, rt)
-                crit = _critical(new.contact_frame, new.precontact_frames, new.first_frame, new.last_frame)
+                crit = _critical(new.contact_frame, new.precontact_frames, new.first_frame, new.last_frame,
+                                 new.hand_boxes, new.tool_boxes)
                 boxes = {"right_hand": (None, new.hand_boxes), "object_of_change": (gt.tool, new.tool_boxes)}
                 verb = "take"
             elif new.use_contact_frame is not None:
                 crit = _critical(new.use_contact_frame, new.use_precontact_frames, new.first_frame,
-                                 new.last_frame)
+                                 new.last_frame, new.tool_boxes, new.target_boxes)
                 target = next((w for w in n.all_nouns if w != gt.tool), n.noun)
                 boxes = {"right_hand": (None, new.hand_boxes), "tool": (gt.tool, new.tool_boxes),
                          "object_of_change": (target, new.target_boxes)}
