@@ -71,12 +71,12 @@ class Manifest(_Strict):
     @property
     def store_path(self) -> Path:
         p = Path(self.store)
-        return p if p.is_absolute() else self.base_dir / p
+        return (p if p.is_absolute() else self.base_dir / p).resolve()
 
     @property
     def dataset_root(self) -> Path:
         p = Path(self.dataset.root)
-        return p if p.is_absolute() else self.base_dir / p
+        return (p if p.is_absolute() else self.base_dir / p).resolve()
 
     def backend_spec(self, capability: str, default: str) -> BackendSpec:
         cfg = self.backends.get(capability)
