@@ -60,6 +60,7 @@ PARAMS = {
     "plate": True,  # object mask from the scene the object leaves behind (egomine.mining.plate)
     "plate_min_gap_frames": 10,  # the plate frame is at least this long after contact
     "plate_max_tries": 3,
+    "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this
     "plate_min_diff": 18.0,  # Lab distance below which a change is noise
     "plate_min_area_ratio": 0.08,  # a footprint smaller than this share of the box is not the object
     "plate_min_box_iou": 0.7,  # the footprint's box must match the object's box
@@ -81,6 +82,9 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
     numbers: dict = {}
     mask = None
     if p.plate:
+        # The footprint's homography wants many table features: a wider region than the take's.
+        cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": p.plate_region_scale})
+        feats = RegionFeatures(feats.source, frames, box_p, cfg)
         for g in plate_frames(frames, cf, box_p, min_gap=p.plate_min_gap_frames,
                               clearance_px=p.hand_clearance_px, max_object_iou=0.3)[: p.plate_max_tries]:
             est, _, _ = feats.homography(f, g, ctx.seed)
