@@ -12,9 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from egomine.engine.context import RunContext, StageResult
-from egomine.engine.runner import _key, item_upstream, items_from, key_material, run_dataset_stage
-from egomine.engine.stage import discover, topological_order
+from egomine.engine.results import item_results, manifest_items
+from egomine.engine.stage import topological_order
 from egomine.geometry.homography import homography_error_px
 from egomine.geometry.masks import mask_iou, png_to_mask
 from egomine.manifest import Manifest
@@ -66,29 +65,16 @@ class Accuracy:
         }
 
 
-def _results(run: RunContext, item, order: list[str]) -> dict[str, StageResult]:
-    keys, out = {}, {}
-    for name in order:
-        spec = run.specs[name]
-        keys[name] = _key(key_material(run, spec, item.id, item_upstream(run, spec, item, keys)))
-        rec = run.store.read_record(name, keys[name])
-        if rec is not None:
-            out[name] = StageResult(run.store, rec)
-    return out
-
-
 def evaluate_store(manifest: Manifest) -> Accuracy:
     """Compare every item's current results in the store with the ground truth."""
-    specs = discover()
-    run = RunContext(manifest, specs)
+    run, items = manifest_items(manifest)
     truth = load_ground_truth(manifest.dataset_root)
-    rec, _ = run_dataset_stage(run, specs["clips"])
-    order = [n for n in topological_order(specs, ["shard"]) if specs[n].scope == "item"]
+    order = [n for n in topological_order(run.specs, ["shard"]) if run.specs[n].scope == "item"]
     acc = Accuracy()
     secs: Counter = Counter()
-    for item in items_from(run, rec):
+    for item in items:
         gt = truth.get(item.id)
-        res = _results(run, item, order)
+        res = item_results(run, item, order)
         for name, r in res.items():
             secs[name] += r.record.seconds
             if r.status != "ok" and r.record.reason != "upstream_not_ok":

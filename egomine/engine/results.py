@@ -13,14 +13,20 @@ def item_order(specs: dict[str, StageSpec]) -> list[str]:
     return [n for n in topological_order(specs) if specs[n].scope == "item"]
 
 
-def item_results(run: RunContext, item: Item, order: list[str] | None = None) -> dict[str, StageResult]:
-    """The results in the store under the keys the manifest gives ``item`` now; absent stages are missing."""
+def item_keys(run: RunContext, item: Item, order: list[str] | None = None) -> dict[str, str]:
+    """The key each item stage of ``order`` has for ``item`` under the manifest now (nothing is run)."""
     keys: dict[str, str] = {}
-    out: dict[str, StageResult] = {}
     for name in order or item_order(run.specs):
         spec = run.specs[name]
         keys[name] = _key(key_material(run, spec, item.id, item_upstream(run, spec, item, keys)))
-        rec = run.store.read_record(name, keys[name])
+    return keys
+
+
+def item_results(run: RunContext, item: Item, order: list[str] | None = None) -> dict[str, StageResult]:
+    """The results in the store under the keys the manifest gives ``item`` now; absent stages are missing."""
+    out: dict[str, StageResult] = {}
+    for name, key in item_keys(run, item, order).items():
+        rec = run.store.read_record(name, key)
         if rec is not None:
             out[name] = StageResult(run.store, rec)
     return out

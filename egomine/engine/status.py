@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 
 from egomine.engine.context import DATASET_ITEM, Item, RunContext
 from egomine.engine.keys import sha256_hex
-from egomine.engine.runner import _key, dataset_fingerprint, item_upstream, items_from, key_material
+from egomine.engine.results import item_keys
+from egomine.engine.runner import _key, dataset_fingerprint, items_from, key_material
 from egomine.engine.stage import StageSpec, discover, topological_order
 from egomine.manifest import Manifest
 
@@ -63,11 +64,8 @@ def pipeline_status(manifest: Manifest, specs: dict[str, StageSpec] | None = Non
             items = items_from(run, rec)
     item_stages = [n for n in order if specs[n].scope == "item"]
     for item in items:
-        keys: dict[str, str] = {}
-        for name in item_stages:
-            spec = specs[name]
-            keys[name] = _key(key_material(run, spec, item.id, item_upstream(run, spec, item, keys)))
-            _classify(run, out[name], name, item.id, keys[name])
+        for name, key in item_keys(run, item, item_stages).items():
+            _classify(run, out[name], name, item.id, key)
     return out, len(items)
 
 

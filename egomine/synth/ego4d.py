@@ -16,9 +16,9 @@ k(j) >= c (the truth's contact frames are first frames of an event); frame sets 
 k(j) is in the set. Ego4D numbers frames from 0: file frame numbers are j - 1.
 
 Critical frames: ``contact_frame`` the true contact, ``pre_frame`` the last valid pre-contact frame
-whose hand box is clear of the tool box, as an annotator picks a frame plainly before the touch (else
-the first valid one, else 2 frames before contact), ``pre_15/30/45`` 0.5 / 1 / 1.5 s before ``pre_frame`` (null before the
-interaction's first frame), ``pnr_frame`` / ``post_frame`` 0.3 / 0.5 s after contact. For a tool use:
+whose hand box is at least ``PRE_FRAME_GAP_PX`` from the tool box, as an annotator picks a frame
+plainly before the touch (else the first valid one, else 2 frames before contact), ``pre_15/30/45``
+0.5 / 1 / 1.5 s before ``pre_frame`` (null before the interaction's first frame), ``pnr_frame`` / ``post_frame`` 0.3 / 0.5 s after contact. For a tool use:
 the tool-use contact and pre-contact frames, with ``tool`` (the held tool) and ``object_of_change``
 (its target) boxes.
 """
@@ -38,10 +38,12 @@ from egomine.io.epic import frame_rate_for, read_narrations
 from egomine.io.frames import RgbFramesFolder, write_video_mp4
 from egomine.io.hoa import HOADetections
 from egomine.io.paths import atomic_write
+from egomine.mining.dets import expand_box
 from egomine.synth.camera import HEIGHT, WIDTH
 from egomine.synth.truth import GT_DIR, InteractionTruth, load_ground_truth
 from egomine.types import Box, FrameDetections, Narration, box_intersection
 
+PRE_FRAME_GAP_PX = 5.0
 _NAMESPACE = uuid.UUID("6d1a0f4e-8a43-4c35-9f0c-2f5b1f3c9e21")  # fixed: the same ids on every run
 STRUCTURED_VERBS = {"take": "take_(pick,_grab,_get)", "cut": "cut_(trim,_slice,_chop)",
                     "scoop": "scoop", "mix": "mix_(mix,_blend,_stir)", "pour": "pour"}
@@ -97,7 +99,8 @@ def _xywh(box: Box) -> dict:
 def _critical(contact: int, pre: list[int], first: int, last: int, hand: dict[int, Box], obj: dict[int, Box]
               ) -> dict[str, int | None]:
     """Critical frames (30 fps, 1-based) of one action, as the module docstring says."""
-    clear = [f for f in pre if f not in hand or f not in obj or box_intersection(hand[f], obj[f]) is None]
+    clear = [f for f in pre if f not in hand or f not in obj
+             or box_intersection(expand_box(hand[f], PRE_FRAME_GAP_PX), obj[f]) is None]
     pre_frame = max(clear) if clear else min(pre) if pre else max(first, contact - 2)
     out: dict[str, int | None] = {"pre_frame": pre_frame, "contact_frame": contact,
                                   "pnr_frame": min(last, contact + 9), "post_frame": min(last, contact + 15)}
