@@ -21,13 +21,6 @@ from egomine.types import (
 CONTACT_STATES = (HandState.PORTABLE_OBJECT, HandState.STATIONARY_OBJECT)
 
 
-def frame_rate(video_id: str) -> float:
-    """Rate at which the video's frame numbers count (EPIC rule; 30 for Ego4D and other videos)."""
-    from egomine.io.epic import frame_rate_for, is_epic_video_id
-
-    return float(frame_rate_for(video_id)) if is_epic_video_id(video_id) else 30.0
-
-
 def window(centre: int, before: int, after: int, num_frames: int) -> list[int]:
     return list(range(max(1, centre - before), min(num_frames, centre + after) + 1))
 
