@@ -39,6 +39,9 @@ def cmd_run(args) -> int:
     summary = run_pipeline(m, args.stage, items=args.items, force=args.force, fail_fast=args.fail_fast,
                            workers=args.workers, executor=args.executor, progress=not args.quiet)
     _print_summary(summary)
+    if summary.items == 0:
+        print("egomine: no items to mine (see the error above, or `egomine check -m MANIFEST`)", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -9,10 +9,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from egomine.errors import EgomineError
+
 CAPABILITIES = ("segment", "correspond", "detect", "depth", "text")
 
 
-class BackendError(ValueError):
+class BackendError(EgomineError, ValueError):
     """A backend cannot be created: unknown name, missing weights, bad config."""
 
 

@@ -22,7 +22,7 @@ from egomine.engine.keys import canonical_json, sha256_hex, stage_key
 from egomine.engine.outcome import Outcome, StageSkip, jsonable
 from egomine.engine.stage import StageSpec, discover, topological_order
 from egomine.engine.store import CorruptObjectError, ResultRecord
-from egomine.errors import EgomineError
+from egomine.errors import EgomineError, ManifestError
 from egomine.manifest import Manifest
 
 log = logging.getLogger(__name__)
@@ -223,11 +223,26 @@ def select_items(items: list[Item], patterns: list[str] | None) -> list[Item]:
     return [it for it in items if any(fnmatch.fnmatchcase(it.id, p) for p in patterns)]
 
 
+def validate_stage_config(run: RunContext) -> None:
+    """Every ``stages.<name>.<param>`` of the manifest names a real stage and parameter of the right
+    type, and every backend can be created: checked before any work, not after an hour of it."""
+    for name in run.manifest.stages:
+        if name not in run.specs:
+            raise ManifestError(f"stages.{name}", f"unknown stage; known: {', '.join(sorted(run.specs))}",
+                                run.manifest.path)
+    for name in run.specs:
+        run.params(name)
+        run.backend_identities(name)
+
+
 def plan_for(specs: dict[str, StageSpec], target: str | list[str]) -> tuple[list[str], list[str]]:
     """(dataset stages, item stages) needed for the targets. Item stages implicitly need the one
     dataset stage, which yields the items."""
     targets = [target] if isinstance(target, str) else list(target)
-    order = topological_order(specs, targets)
+    try:
+        order = topological_order(specs, targets)
+    except KeyError as e:
+        raise EgomineError(e.args[0]) from None
     sources = [s for s in sorted(specs) if specs[s].scope == "dataset"]
     if len(sources) != 1:
         raise ValueError(f"a pipeline needs exactly one dataset-scope stage, found {sources}")
@@ -251,6 +266,7 @@ def run_pipeline(
     specs = specs or discover()
     run = RunContext(manifest, specs)
     dataset_stages, item_stages = plan_for(specs, target)
+    validate_stage_config(run)
     targets = {target} if isinstance(target, str) else set(target)
     forced = targets if force else set()
     summary = RunSummary()
