@@ -34,7 +34,7 @@ from egomine.mining.precontact import (
 from egomine.types import box_iou
 
 NAME = "precontact"
-VERSION = 7
+VERSION = 8
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -46,7 +46,7 @@ PARAMS = {
     "ratio": 0.75,
     "estimator": "magsac",  # ransac | magsac | pycolmap
     "threshold_px": 3.0,
-    "region_scale": 3.0,  # features come from the object box scaled by this, minus hands
+    "region_scale": 8.0,  # features come from the object box scaled by this, minus hands (bench: 3 starves blurred frames)
     "hand_margin_px": 6.0,
     "min_inliers": 15,
     "min_inlier_ratio": 0.25,

@@ -17,11 +17,11 @@ from egomine.types import box_area, box_intersection
 from stages.precontact import _config as homography_config
 
 NAME = "quality"
-VERSION = 1
+VERSION = 2
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {
-    "neighbour_offsets": [-3, -6],  # frames before the pre-contact frame re-segmented (later ones meet the hand)
+    "neighbour_offsets": [-4],  # frames before the pre-contact frame re-segmented (later ones meet the hand)
     "hand_clearance_px": 3.0,  # a neighbour whose object a hand box comes this near is not used
     "prompt_tolerance_px": 2,  # prompts this close outside their mask still count as inside
 }
