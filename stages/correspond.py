@@ -7,13 +7,18 @@ import numpy as np
 
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
-from egomine.geometry.sampling import snap_into_mask
+from egomine.geometry.sampling import farthest_mask_point, snap_into_mask
 
 NAME = "correspond"
-VERSION = 1
+VERSION = 3
 INPUTS = ("functional", "precontact")
 BACKENDS = ("correspond",)
-PARAMS = {"snap_erode_px": 2}
+PARAMS = {
+    "snap_erode_px": 2,
+    "inset_frac": 0.1,  # the point moves this fraction of the way toward the mean grasp point
+    "min_separation_frac": 0.5,  # a match nearer the grasp points than this share of the farthest
+    # object point's distance is replaced by that farthest point
+}
 
 
 def run(ctx) -> Outcome:
@@ -27,8 +32,22 @@ def run(ctx) -> Outcome:
                                                     frames.read(pre.data["precontact_frame"]),
                                                     tuple(pre.data["object_box"]))
         point, method, score = res.point, res.method, res.score
-    snapped, moved = snap_into_mask(np.asarray([point], np.float64), mask, ctx.params.snap_erode_px)
     grasp = np.asarray(pre.data["grasp_points"], np.float64)
+    if method != "same_frame" and len(grasp):
+        # A cross-clip match that lands near the grasp points contradicts the tool's layout (grasp
+        # and function at opposite ends, seed 5.2.1): keep the farthest-sampling point instead.
+        far = np.asarray(farthest_mask_point(mask, grasp), np.float64)
+        centre = grasp.mean(0)
+        ratio = float(np.linalg.norm(np.asarray(point) - centre) / max(1e-6, np.linalg.norm(far - centre)))
+        if ratio < ctx.params.min_separation_frac:
+            point, method, score = tuple(far), f"farthest_guard({method})", min(score, 0.5)
+    # Both paths find the functional part's extreme pixel (nearest the target, or farthest from the
+    # grasp); a prompt there sits on the outline, often in a gap (between tines). A little way back
+    # toward the grasp points it lies on the part itself.
+    inset = np.asarray(point, np.float64)
+    if len(grasp):
+        inset = inset + ctx.params.inset_frac * (grasp.mean(0) - inset)
+    snapped, moved = snap_into_mask(inset[None], mask, ctx.params.snap_erode_px)
     dist = float(np.min(np.hypot(*(grasp - snapped[0]).T))) if len(grasp) else float("nan")
     return ok({"point": snapped[0], "raw_point": point, "method": method, "score": score, "path": fun["path"]},
               method=method, score=score, snapped=bool(moved[0]), dist_to_grasp_px=dist)

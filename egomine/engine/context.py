@@ -13,7 +13,6 @@ from egomine.backends import registry
 from egomine.engine.keys import canonical_json, sha256_hex
 from egomine.engine.stage import StageSpec
 from egomine.engine.store import ResultRecord, Store
-from egomine.errors import ManifestError
 from egomine.manifest import Manifest
 
 DATASET_ITEM = "__dataset__"
@@ -78,10 +77,6 @@ class RunContext:
     """Per-process state of a run: manifest, store, dataset and backends, each created once."""
 
     def __init__(self, manifest: Manifest, specs: dict[str, StageSpec]):
-        unknown = sorted(set(manifest.stages) - set(specs))
-        if unknown:  # a misspelt stage would otherwise run silently with its defaults
-            raise ManifestError(f"stages.{unknown[0]}", f"unknown stage; known: {', '.join(sorted(specs))}",
-                                manifest.path)
         self.manifest = manifest
         self.specs = specs
         self.store = Store(manifest.store_path)

@@ -19,6 +19,7 @@ from egomine.geometry.masks import box_mask, dilate, erode, largest_component
 from egomine.geometry.sampling import snap_into_mask
 from egomine.types import Box
 
+_MAX_UPSCALE = 3.0
 _MAX_SIDE = 320
 _SPLIT_MAX_PIXELS = 40_000
 
@@ -91,10 +92,12 @@ def _grabcut(
     if win is None or box[2] <= box[0] or box[3] <= box[1]:
         return out
     cx1, cy1, cx2, cy2 = win
-    s = min(1.0, _MAX_SIDE / max(cx2 - cx1, cy2 - cy1))
+    # Small crops are upsampled: GrabCut's smoothness term erases structures a few pixels wide
+    # (thin handles at 456x256), and at 2-3x they survive.
+    s = min(_MAX_UPSCALE, _MAX_SIDE / max(cx2 - cx1, cy2 - cy1))
     crop = image[cy1:cy2, cx1:cx2]
     cw, ch = max(4, round((cx2 - cx1) * s)), max(4, round((cy2 - cy1) * s))
-    small = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA) if s < 1 else crop.copy()
+    small = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR) if s != 1 else crop.copy()
 
     def to_small(p: np.ndarray) -> np.ndarray:
         return (p - [cx1, cy1]) * s
@@ -127,8 +130,9 @@ def _grabcut(
     except cv2.error:
         return out  # too few samples for a colour model: no segmentation
     fg = np.isin(gc, (cv2.GC_FGD, cv2.GC_PR_FGD)).astype(np.uint8)
-    if s < 1:
-        fg = cv2.resize(fg, (cx2 - cx1, cy2 - cy1), interpolation=cv2.INTER_NEAREST)
+    if s != 1:
+        fg = cv2.resize(fg, (cx2 - cx1, cy2 - cy1), interpolation=cv2.INTER_AREA if s > 1 else cv2.INTER_NEAREST)
+        fg = (fg > 0.5).astype(np.uint8) if s > 1 else fg
     out[cy1:cy2, cx1:cx2] = fg.astype(bool)
     return largest_component(out)
 

@@ -205,13 +205,11 @@ def test_bad_manifests_name_the_field(tmp_path, doc, field):
     p = tmp_path / "m.yaml"
     p.write_text(yaml.safe_dump(doc))
     with pytest.raises(ManifestError) as e:
-        m = load_manifest(p)
         from egomine.engine.context import RunContext
+        from egomine.engine.runner import validate_stage_config
         from egomine.engine.stage import discover
 
-        run = RunContext(m, discover())
-        for s in run.specs:
-            run.params(s)
+        validate_stage_config(RunContext(load_manifest(p), discover()))
     assert field in str(e.value) and str(p) in str(e.value)
 
 

@@ -111,6 +111,6 @@ class ClassicalSegmenter:
 
 
 @register("segment", "classical", description="GrabCut in the box + geodesic part split (no weights)",
-          version=2)
+          version=3)
 def make_classical_segmenter(weights: str | None, **config: Any) -> ClassicalSegmenter:
     return ClassicalSegmenter(**config)
