@@ -22,7 +22,7 @@ $(VENV)/.installed: pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e '.[dev,models,sim]'
+	$(PY) -m pip install -q -e '.[dev,models,sim,ray]'
 	touch $@
 
 demo: setup
