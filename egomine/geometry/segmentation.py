@@ -20,6 +20,8 @@ from egomine.geometry.sampling import snap_into_mask
 from egomine.types import Box
 
 _MAX_UPSCALE = 3.0
+_UPSCALE_TO = 320  # small crops are upsampled (up to 3x) toward this longer side: bench, 192 costs
+# 13 points of grasp-point accuracy for 1.6x speed
 _MAX_SIDE = 320
 _SPLIT_MAX_PIXELS = 40_000
 
@@ -94,7 +96,8 @@ def _grabcut(
     cx1, cy1, cx2, cy2 = win
     # Small crops are upsampled: GrabCut's smoothness term erases structures a few pixels wide
     # (thin handles at 456x256), and at 2-3x they survive.
-    s = min(_MAX_UPSCALE, _MAX_SIDE / max(cx2 - cx1, cy2 - cy1))
+    side = max(cx2 - cx1, cy2 - cy1)
+    s = min(_MAX_SIDE / side, max(1.0, min(_MAX_UPSCALE, _UPSCALE_TO / side)))
     crop = image[cy1:cy2, cx1:cx2]
     cw, ch = max(4, round((cx2 - cx1) * s)), max(4, round((cy2 - cy1) * s))
     small = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR) if s != 1 else crop.copy()
