@@ -247,7 +247,7 @@ def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_cop
 
 def format_scale(res: dict) -> str:
     m, n = res["memory"], res["noop"]
-    lines = ["| measurement | value |", "|---|---|"]
+    lines = ["### scale and robustness", "", "| measurement | value |", "|---|---|"]
     for k, v in m.items():
         if k != "growth":
             lines.append(f"| peak RSS, {v['items']} items, 1 process | {v['peak_rss_mb']:.0f} MB ({v['run_s']} s) |")
