@@ -97,7 +97,12 @@ class ClassicalSegmenter:
             # Only negatives: the object in the box, with the negatives as background strokes.
             mask, score = self._object(box, np.zeros((0, 2)), neg, prior)
             return SegmentResult(mask=mask, score=score, extra={"path": "box_negatives"})
-        obj, obj_score = self._object(box, pts, np.zeros((0, 2)), prior)
+        if prior is not None:
+            # With a prior object mask the prompts only choose the part: split it as it is (the
+            # mask was already segmented from this frame; a second GrabCut would only drift).
+            obj, obj_score = prior, mask_score(self.image, prior)
+        else:
+            obj, obj_score = self._object(box, pts, np.zeros((0, 2)))
         if len(neg) == 0:
             return SegmentResult(mask=obj, score=obj_score, extra={"path": "object"})
         part, _ = split_parts(self.image, obj, pos, neg)
@@ -111,6 +116,6 @@ class ClassicalSegmenter:
 
 
 @register("segment", "classical", description="GrabCut in the box + geodesic part split (no weights)",
-          version=3)
+          version=4)
 def make_classical_segmenter(weights: str | None, **config: Any) -> ClassicalSegmenter:
     return ClassicalSegmenter(**config)
