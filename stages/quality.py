@@ -17,7 +17,7 @@ from egomine.types import box_area, box_intersection
 from stages.precontact import _config as homography_config
 
 NAME = "quality"
-VERSION = 2
+VERSION = 3
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {

@@ -69,6 +69,18 @@ class HomographyConfig:
     limits: HomographyLimits
 
 
+def region_features(image: np.ndarray, hands: list[Box], region: Box, cfg: HomographyConfig) -> Features:
+    """Features inside ``region`` and away from the hand boxes, in frame pixels.
+
+    Detected on the region's crop: the scale pyramid of a crop costs a fraction of the frame's."""
+    h, w = image.shape[:2]
+    mask = dets.feature_mask((h, w), hands, cfg.hand_margin_px, region)
+    x1, y1, x2, y2 = (int(v) for v in region)
+    feats = detect_and_describe(image[y1:y2 + 1, x1:x2 + 1], mask[y1:y2 + 1, x1:x2 + 1], method=cfg.method)
+    feats.points = feats.points + np.array([x1, y1], np.float32)
+    return feats
+
+
 class RegionFeatures:
     """Features of frames near one object, away from hands, computed once per frame.
 
@@ -89,13 +101,7 @@ class RegionFeatures:
     def get(self, f: int) -> Features:
         if f not in self._cache:
             hands = [h.box for h in self.frames[f].hands] if f in self.frames else []
-            mask = dets.feature_mask((self.size[1], self.size[0]), hands, self.cfg.hand_margin_px, self.region)
-            # Detect on the region's crop: the scale pyramid of a crop costs a fraction of the frame's.
-            x1, y1, x2, y2 = (int(v) for v in self.region)
-            x2, y2 = x2 + 1, y2 + 1
-            feats = detect_and_describe(self.image(f)[y1:y2, x1:x2], mask[y1:y2, x1:x2], method=self.cfg.method)
-            feats.points = feats.points + np.array([x1, y1], np.float32)
-            self._cache[f] = feats
+            self._cache[f] = region_features(self.image(f), hands, self.region, self.cfg)
         return self._cache[f]
 
     def homography(self, a: int, b: int, seed: int):
@@ -118,12 +124,9 @@ def masked_homography(img_a: np.ndarray, img_b: np.ndarray, box_a: Box, box_b: B
                       hands_b: list[Box], cfg: HomographyConfig, seed: int):
     """H_ab of two images (not frames of a source) from features near each box, away from hands,
     checked against the limits: (estimate, reason or None, numbers, points a, points b)."""
-    shape = img_a.shape[:2]
-    size = (shape[1], shape[0])
-    mask_a = dets.feature_mask(shape, hands_a, cfg.hand_margin_px, dets.scale_box(box_a, cfg.region_scale, size))
-    mask_b = dets.feature_mask(shape, hands_b, cfg.hand_margin_px, dets.scale_box(box_b, cfg.region_scale, size))
-    fa = detect_and_describe(img_a, mask_a, method=cfg.method)
-    fb = detect_and_describe(img_b, mask_b, method=cfg.method)
+    size = (img_a.shape[1], img_a.shape[0])
+    fa = region_features(img_a, hands_a, dets.scale_box(box_a, cfg.region_scale, size), cfg)
+    fb = region_features(img_b, hands_b, dets.scale_box(box_b, cfg.region_scale, size), cfg)
     est, pa, pb = estimate_from_features(fa, fb, cfg.ratio, cfg.estimator, cfg.threshold_px, seed)
     reason, numbers = check_homography(est, box_a, cfg.limits)
     return est, reason, numbers, pa, pb
