@@ -34,7 +34,7 @@ from egomine.mining.precontact import (
 from egomine.types import box_iou
 
 NAME = "precontact"
-VERSION = 8
+VERSION = 9
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -54,12 +54,12 @@ PARAMS = {
     "max_scale_change": 2.0,
     "min_box_iou": 0.5,  # contact box carried by H must meet the candidate box
     "chain_max_frames": 60,  # cross-check against a chain of estimates up to this gap
-    "chain_links": 4,  # the chain has at most this many links, evenly spaced
+    "chain_links": 2,  # the chain has at most this many links, evenly spaced (bench: 4 is no better)
     "max_chain_disagreement_px": 4.0,
     "snap_erode_px": 2,
     "plate": True,  # object mask from the scene the object leaves behind (egomine.mining.plate)
     "plate_min_gap_frames": 10,  # the plate frame is at least this long after contact
-    "plate_max_tries": 3,
+    "plate_max_tries": 2,
     "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this
     "plate_min_diff": 18.0,  # Lab distance below which a change is noise
     "plate_min_area_ratio": 0.08,  # a footprint smaller than this share of the box is not the object
