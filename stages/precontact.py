@@ -17,7 +17,7 @@ import numpy as np
 
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.features import default_method
-from egomine.geometry.homography import HomographyLimits, check_homography, project_points
+from egomine.geometry.homography import check_homography, project_points
 from egomine.geometry.masks import mask_box, mask_to_png
 from egomine.geometry.sampling import snap_into_mask
 from egomine.mining import dets
@@ -30,6 +30,7 @@ from egomine.mining.precontact import (
     candidate_frames,
     chain_disagreement_px,
     chain_frames,
+    homography_config,
 )
 from egomine.types import box_iou
 
@@ -65,13 +66,6 @@ PARAMS = {
     "plate_min_area_ratio": 0.08,  # a footprint smaller than this share of the box is not the object
     "plate_min_box_iou": 0.7,  # the footprint's box must match the object's box
 }
-
-
-def _config(p) -> HomographyConfig:
-    limits = HomographyLimits(min_inliers=p.min_inliers, min_inlier_ratio=p.min_inlier_ratio,
-                              max_reproj_px=p.max_reproj_px, max_scale_change=p.max_scale_change)
-    return HomographyConfig(p.features, p.ratio, p.estimator, p.threshold_px, p.region_scale,
-                            p.hand_margin_px, limits)
 
 
 def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p):
@@ -122,7 +116,7 @@ def run(ctx) -> Outcome:
     cands = annotated_first(cands, annotated, cf, max_back)
     if not cands:
         return skip("object_never_visible", contact_frame=cf, frames_searched=round(p.max_back_s * det["frame_rate"]))
-    feats = RegionFeatures(ctx.dataset.frames(ctx.item.data["video_id"]), frames, box_c, _config(p))
+    feats = RegionFeatures(ctx.dataset.frames(ctx.item.data["video_id"]), frames, box_c, homography_config(p))
     rejected: Counter = Counter()
     last: dict = {}
     for f, box_p in cands[: p.max_candidates]:

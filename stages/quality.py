@@ -11,10 +11,10 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.mining import dets
+from egomine.mining.precontact import homography_config
 from egomine.qa.evidence import mask_stability, photometric_agreement, points_in_masks, stored_transfer_px
 from egomine.quality import factors, quality
 from egomine.types import box_area, box_intersection
-from stages.precontact import _config as homography_config
 
 NAME = "quality"
 VERSION = 3

@@ -81,6 +81,14 @@ def region_features(image: np.ndarray, hands: list[Box], region: Box, cfg: Homog
     return feats
 
 
+def homography_config(p) -> HomographyConfig:
+    """The homography settings of the ``precontact`` stage's parameters (shared with QA checks)."""
+    limits = HomographyLimits(min_inliers=p.min_inliers, min_inlier_ratio=p.min_inlier_ratio,
+                              max_reproj_px=p.max_reproj_px, max_scale_change=p.max_scale_change)
+    return HomographyConfig(p.features, p.ratio, p.estimator, p.threshold_px, p.region_scale,
+                            p.hand_margin_px, limits)
+
+
 class RegionFeatures:
     """Features of frames near one object, away from hands, computed once per frame.
 
