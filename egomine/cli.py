@@ -115,6 +115,15 @@ def cmd_models(args) -> int:
     return 0
 
 
+def cmd_scrub(args) -> int:
+    from egomine.engine.store import Store
+
+    m = _manifest(args)
+    res = Store(m.store_path).scrub(tmp_age_s=args.tmp_age_s)
+    print(f"store {m.store_path}: " + ", ".join(f"{k} {v}" for k, v in res.items()))
+    return 0
+
+
 def cmd_bench(args) -> int:
     from egomine.bench import main as bench_main
 
@@ -160,6 +169,11 @@ def build_parser() -> argparse.ArgumentParser:
     mo = sub.add_parser("models", help="list backends and whether their weights are found")
     mo.add_argument("-m", "--manifest")
     mo.set_defaults(func=cmd_models)
+
+    sc = sub.add_parser("scrub", help="verify every store object; remove corrupt ones and stale temp files")
+    sc.add_argument("-m", "--manifest", required=True)
+    sc.add_argument("--tmp-age-s", type=float, default=3600.0, help="temp files older than this are removed")
+    sc.set_defaults(func=cmd_scrub)
 
     b = sub.add_parser("bench", help="accuracy and speed against synthetic ground truth")
     b.add_argument("rest", nargs=argparse.REMAINDER)

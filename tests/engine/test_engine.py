@@ -142,3 +142,25 @@ def test_items_filter_and_process_pool_give_same_records(tmp_path):
     run(b, workers=2, executor="process")
     objs = lambda m: sorted(p.name for p in (m.store_path / "objects").rglob("*") if p.is_file())  # noqa: E731
     assert objs(a) == objs(b)
+
+
+def test_scrub_command_removes_a_corrupt_object_and_the_run_recomputes_it(tmp_path):
+    import yaml
+
+    from egomine.cli import main
+
+    m = manifest(tmp_path)
+    run(m)
+    st = Store(m.store_path)
+    rec = st.read_record("total", st.latest_key("total", "it1"))
+    st.object_path(rec.outputs["data"]).write_bytes(b"garbage")
+    path = tmp_path / "toy.yaml"
+    path.write_text(yaml.safe_dump({"name": "toy", "store": str(m.store_path),
+                                    "dataset": {"root": str(tmp_path / "data"), "narrations": []}}))
+    assert main(["scrub", "-m", str(path)]) == 0
+    assert not st.object_path(rec.outputs["data"]).exists()
+    # Objects are shared by content: double and total of it1 both hold {"value": 2}.
+    status = pipeline_status(m, SPECS)[0]
+    assert status["total"].ok == 3 and status["double"].ok == 3
+    run(m)
+    assert sorted(toy_stages.CALLS) == [("double", "it1"), ("total", "it1")]
