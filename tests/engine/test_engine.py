@@ -163,4 +163,6 @@ def test_scrub_command_removes_a_corrupt_object_and_the_run_recomputes_it(tmp_pa
     status = pipeline_status(m, SPECS)[0]
     assert status["total"].ok == 3 and status["double"].ok == 3
     run(m)
-    assert sorted(toy_stages.CALLS) == [("double", "it1"), ("total", "it1")]
+    # Recomputing double rewrites the shared object, which makes total's record whole again.
+    assert toy_stages.CALLS == [("double", "it1")]
+    assert pipeline_status(m, SPECS)[0]["total"].ok == 4
