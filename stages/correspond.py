@@ -10,7 +10,7 @@ from egomine.geometry.masks import png_to_mask
 from egomine.geometry.sampling import farthest_mask_point, snap_into_mask
 
 NAME = "correspond"
-VERSION = 3
+VERSION = 4
 INPUTS = ("functional", "precontact")
 BACKENDS = ("correspond",)
 PARAMS = {

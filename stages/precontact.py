@@ -35,7 +35,7 @@ from egomine.mining.precontact import (
 from egomine.types import box_iou
 
 NAME = "precontact"
-VERSION = 9
+VERSION = 10
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {

@@ -105,6 +105,23 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
     return labels == best
 
 
+def main_components(mask: np.ndarray, min_frac: float = 0.0, max_gap_px: int = 0) -> np.ndarray:
+    """The largest 8-connected component and every other one of at least ``min_frac`` of its area
+    lying within ``max_gap_px`` of it (a tool's parts seen apart across a thin, low-contrast joint);
+    with ``min_frac`` 0 just the largest."""
+    best = largest_component(mask)
+    if min_frac <= 0 or not best.any():
+        return best
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(_u8(mask), connectivity=8)
+    near = dilate(best, max_gap_px) if max_gap_px > 0 else best
+    big = int(best.sum())
+    out = best.copy()
+    for i in range(1, n):
+        if stats[i, cv2.CC_STAT_AREA] >= min_frac * big and (near & (labels == i)).any():
+            out |= labels == i
+    return out
+
+
 def fill_holes(mask: np.ndarray) -> np.ndarray:
     """Fill the background regions not 4-connected to the image border."""
     m = as_mask(mask)

@@ -5,6 +5,7 @@ Everything is deterministic: ties go to the lowest index (or the first pixel in 
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from egomine.geometry.masks import as_mask, erode_or_keep
@@ -57,16 +58,20 @@ def _mask_pixels(mask: np.ndarray) -> np.ndarray:
 
 
 def snap_into_mask(points: np.ndarray, mask: np.ndarray, erode_px: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """Move points outside the eroded mask to its nearest pixel; returns the points and which moved.
+    """Move points outside the mask's interior to its nearest interior pixel; returns the points and
+    which moved.
 
-    A point counts as inside when the pixel it rounds to is in the eroded mask (the mask itself if
-    erosion empties it). Raises ``ValueError`` for an empty mask: there is nothing to snap to.
+    The interior is the mask eroded by ``erode_px`` where the mask is thick enough, and the ridge of
+    the mask where it is thinner (a pixel counts if its distance to the background reaches the
+    smaller of ``erode_px + 1`` and the largest distance around it). A plain erosion would delete a
+    thin handle and send a point beside it to the far, thick blade. Raises ``ValueError`` for an
+    empty mask: there is nothing to snap to.
     """
     p = _points(points)
     m = as_mask(mask)
     if not m.any():
         raise ValueError("snap_into_mask: the mask is empty")
-    target = erode_or_keep(m, erode_px)
+    target = interior(m, erode_px)
     h, w = target.shape
     r = np.rint(p).astype(np.int64)
     inb = (r[:, 0] >= 0) & (r[:, 0] < w) & (r[:, 1] >= 0) & (r[:, 1] < h)
@@ -78,6 +83,22 @@ def snap_into_mask(points: np.ndarray, mask: np.ndarray, erode_px: int = 2) -> t
         for i in np.flatnonzero(~inside):
             out[i] = pix[int(np.argmin(np.sum((pix - p[i]) ** 2, axis=1)))]
     return out, ~inside
+
+
+def interior(mask: np.ndarray, erode_px: int) -> np.ndarray:
+    """Pixels at least ``erode_px + 1`` from the background, or on the local ridge where the mask is
+    thinner than that (see ``snap_into_mask``); never empty for a non-empty mask."""
+    m = as_mask(mask)
+    if erode_px <= 0 or not m.any():
+        return m.copy()
+    # Replicate the edge: an object running out of view is not thinned at the frame border.
+    padded = np.pad(m, 1, constant_values=True).astype(np.uint8)
+    padded[[0, -1], :] = padded[[1, -2], :]
+    padded[:, [0, -1]] = padded[:, [1, -2]]
+    dist = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    k = 2 * erode_px + 3
+    local_max = cv2.dilate(dist, np.ones((k, k), np.uint8))
+    return m & (dist >= np.minimum(float(erode_px + 1), local_max) - 1e-6)
 
 
 def farthest_mask_point(mask: np.ndarray, from_points: np.ndarray) -> Point:

@@ -15,8 +15,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from egomine.geometry.masks import box_mask, dilate, erode, largest_component
-from egomine.geometry.sampling import snap_into_mask
+from egomine.geometry.masks import box_mask, dilate, erode, largest_component, main_components
+from egomine.geometry.sampling import interior, snap_into_mask
 from egomine.types import Box
 
 _MAX_UPSCALE = 3.0
@@ -24,6 +24,7 @@ _UPSCALE_TO = 320  # small crops are upsampled (up to 3x) toward this longer sid
 # 13 points of grasp-point accuracy for 1.6x speed
 _MAX_SIDE = 320
 _SPLIT_MAX_PIXELS = 40_000
+_PART_MIN_FRAC = 0.15  # a separate part kept beside the largest must have this share of its area
 
 
 def _check_image(image: np.ndarray) -> np.ndarray:
@@ -84,6 +85,7 @@ def _grabcut(
     iters: int,
     margin_px: int,
     prior: np.ndarray | None = None,
+    part_gap_px: int = 0,
 ) -> np.ndarray:
     """GrabCut on a crop: outside the grown box sure background, inside probable foreground (or, with a
     bool ``prior`` of the frame, probable fg/bg by the prior), seeds as sure fg/bg discs."""
@@ -137,7 +139,57 @@ def _grabcut(
         fg = cv2.resize(fg, (cx2 - cx1, cy2 - cy1), interpolation=cv2.INTER_AREA if s > 1 else cv2.INTER_NEAREST)
         fg = (fg > 0.5).astype(np.uint8) if s > 1 else fg
     out[cy1:cy2, cx1:cx2] = fg.astype(bool)
-    return largest_component(out)
+    return main_components(out, _PART_MIN_FRAC, part_gap_px) if part_gap_px > 0 else largest_component(out)
+
+
+def refine_boundary(
+    image: np.ndarray,
+    mask: np.ndarray,
+    band_px: int = 1,
+    threshold: float = 0.6,
+    window_px: int = 9,
+    min_contrast: float = 8.0,
+) -> np.ndarray:
+    """Re-decide the pixels within ``band_px`` of the mask's boundary by their mixing ratio between the
+    local object and background colours (Lab means over a ``window_px`` window of the mask's interior
+    and of the pixels beyond the band): a pixel stays object when it is more than ``threshold`` of
+    the way from background to object.
+
+    GrabCut keeps the blurred halo around an object (a 3 px handle under motion blur looks 6 px wide),
+    and the halo is most of a thin part's error. The interior colour of a blurred thin part is itself
+    mixed, so the half-way point overestimates; 0.6 was best on the bench (hard graspable IoU 0.64 to
+    0.69, easy unchanged). Where the two colours are closer than ``min_contrast`` the mask is kept.
+    """
+    m = np.asarray(mask, bool)
+    if not m.any() or band_px <= 0:
+        return m.copy()
+    h, w = m.shape
+    ys, xs = np.nonzero(m)
+    pad = band_px + window_px + 2
+    y1, y2, x1, x2 = max(0, ys.min() - pad), min(h, ys.max() + pad + 1), max(0, xs.min() - pad), min(w, xs.max() + pad + 1)
+    mc = m[y1:y2, x1:x2]
+    lab = cv2.cvtColor(np.ascontiguousarray(image[y1:y2, x1:x2]), cv2.COLOR_BGR2LAB).astype(np.float32)
+    core = interior(mc, band_px)
+    band = dilate(mc, band_px) & ~core
+    background = ~dilate(mc, band_px + 1)
+
+    def local_mean(sel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        weight = cv2.boxFilter(sel.astype(np.float32), -1, (window_px, window_px), normalize=False)
+        total = cv2.boxFilter(lab * sel[..., None], -1, (window_px, window_px), normalize=False)
+        return total / np.maximum(weight, 1e-6)[..., None], weight
+
+    fg, wf = local_mean(core)
+    bg, wb = local_mean(background)
+    d = fg - bg
+    contrast2 = np.sum(d * d, axis=2)
+    alpha = np.sum((lab - bg) * d, axis=2) / np.maximum(contrast2, 1e-6)
+    decide = band & (wf > 0) & (wb > 0) & (contrast2 > min_contrast**2)
+    out = mc.copy()
+    out[decide] = alpha[decide] > threshold
+    out |= core
+    full = np.zeros_like(m)
+    full[y1:y2, x1:x2] = out
+    return full
 
 
 def segment_in_box(
@@ -148,12 +200,19 @@ def segment_in_box(
     iters: int = 4,
     margin_px: int = 4,
     prior: np.ndarray | None = None,
+    refine_band_px: int = 0,
+    part_gap_px: int = 0,
 ) -> tuple[np.ndarray, float]:
     """The object in ``box`` (grown by ``margin_px``): GrabCut with positives as sure foreground and
     negatives as sure background discs, and inside the box ``prior`` (bool, frame-sized) as probable
-    foreground, the rest probable background; returns its largest component and the heuristic score."""
+    foreground, the rest probable background; its largest component (and parts of at least 15 % of
+    its area within ``part_gap_px`` of it, 0: none), with the boundary re-decided
+    within ``refine_band_px`` (``refine_boundary``, 0: off), and the heuristic score."""
     image = _check_image(image)
-    mask = _grabcut(image, box, _pts(positives), _pts(negatives), iters, margin_px, prior=prior)
+    mask = _grabcut(image, box, _pts(positives), _pts(negatives), iters, margin_px, prior=prior,
+                    part_gap_px=part_gap_px)
+    if refine_band_px > 0 and mask.any():
+        mask = refine_boundary(image, mask, band_px=refine_band_px)
     return mask, mask_score(image, mask)
 
 

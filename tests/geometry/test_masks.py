@@ -83,3 +83,17 @@ def test_closest_point_to_mask():
     assert d == pytest.approx(60 - 36, abs=0.01)
     (x, y), d = closest_point_to_mask(np.pad(np.ones((1, 1), bool), ((10, 39), (10, 69))), target, erode_px=3)
     assert (x, y) == (10.0, 10.0)  # erosion would empty a 1-px mask: the mask itself is used
+
+
+def test_main_components_keeps_large_near_parts_only():
+    from egomine.geometry.masks import main_components
+
+    m = np.zeros((50, 100), bool)
+    m[10:30, 10:40] = True  # largest (600 px)
+    m[10:30, 43:55] = True  # 240 px, 3 px away: a part
+    m[40:42, 10:12] = True  # 4 px, near-ish: speck
+    m[10:30, 80:95] = True  # 300 px, far away: another object
+    out = main_components(m, min_frac=0.15, max_gap_px=4)
+    assert out[20, 20] and out[20, 50]
+    assert not out[41, 11] and not out[20, 90]
+    assert np.array_equal(main_components(m), out & (np.arange(100)[None, :] < 40))

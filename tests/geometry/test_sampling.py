@@ -82,3 +82,14 @@ def test_farthest_and_negatives():
     assert neg[0, 0] > neg[1, 0] > 80  # the second is a little way back toward the grasp
     with pytest.raises(ValueError, match="empty"):
         farthest_mask_point(np.zeros_like(mask), grasp)
+
+
+def test_snap_beside_a_thin_handle_stays_on_the_handle():
+    # A 3 px handle joined to a thick blade: eroding by 2 would delete the handle and send a point
+    # beside it to the blade, 20 px away.
+    mask = np.zeros((60, 100), bool)
+    mask[28:31, 10:50] = True  # handle
+    mask[20:40, 50:90] = True  # blade
+    out, moved = snap_into_mask(np.array([[20.0, 32.0], [20.0, 29.0]]), mask, erode_px=2)
+    assert moved.tolist() == [True, False]
+    assert abs(out[0, 0] - 20) <= 1 and 28 <= out[0, 1] <= 30

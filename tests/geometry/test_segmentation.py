@@ -2,8 +2,14 @@ import cv2
 import numpy as np
 import pytest
 
-from egomine.geometry.masks import box_mask, mask_box, mask_iou
-from egomine.geometry.segmentation import mask_score, segment_hand, segment_in_box, split_parts
+from egomine.geometry.masks import box_mask, dilate, mask_box, mask_iou
+from egomine.geometry.segmentation import (
+    mask_score,
+    refine_boundary,
+    segment_hand,
+    segment_in_box,
+    split_parts,
+)
 from tests.geometry.synthetic import draw_tool, texture
 
 
@@ -96,3 +102,42 @@ def test_mask_score_prefers_the_true_mask():
     shifted = box_mask(tool.shape, mask_box(tool))
     assert mask_score(img, tool) > mask_score(img, shifted)
     assert mask_score(img, np.zeros_like(tool)) == 0.0
+
+
+def _blurred_bar(width: int, blur: int) -> tuple[np.ndarray, np.ndarray]:
+    """A horizontal bar of ``width`` px on a flat table, box-blurred vertically by ``blur`` px."""
+    truth = np.zeros((60, 80), bool)
+    truth[30 - width // 2 : 30 - width // 2 + width, 10:70] = True
+    img = np.full((60, 80, 3), (150, 90, 60), np.float32)
+    img[truth] = (40, 160, 60)
+    img = cv2.blur(img, (1, blur))
+    return np.clip(img, 0, 255).astype(np.uint8), truth
+
+
+def test_refine_boundary_trims_a_blur_halo():
+    for width, blur in ((6, 5), (4, 5), (10, 3)):
+        img, truth = _blurred_bar(width, blur)
+        halo = dilate(truth, 1)  # what GrabCut keeps of a blurred edge
+        refined = refine_boundary(img, halo, band_px=1)
+        assert mask_iou(refined, truth) > 0.95 > 0.85 > mask_iou(halo, truth)
+        assert mask_iou(refine_boundary(img, truth, band_px=1), truth) > 0.95  # a right mask stays
+
+
+def test_refine_boundary_keeps_a_mask_without_contrast():
+    img = np.full((40, 40, 3), 100, np.uint8)
+    m = np.zeros((40, 40), bool)
+    m[10:30, 10:30] = True
+    assert np.array_equal(refine_boundary(img, m), m)
+    assert not refine_boundary(img, np.zeros_like(m)).any()
+
+
+def test_segment_in_box_keeps_a_tool_part_seen_apart():
+    # A blade and a ring handle, separated by a 2 px strip of table (a joint of table colour).
+    img = np.full((80, 120, 3), (120, 120, 120), np.uint8)
+    cv2.ellipse(img, (45, 40), (20, 12), 0, 0, 360, (200, 80, 40), -1)
+    cv2.ellipse(img, (82, 40), (14, 9), 0, 0, 360, (60, 20, 140), -1)
+    box = (24.0, 27.0, 97.0, 50.0)
+    only_largest, _ = segment_in_box(img, box, iters=2, margin_px=1)
+    both, _ = segment_in_box(img, box, iters=2, margin_px=1, part_gap_px=4)
+    assert only_largest[40, 82] == False and only_largest[40, 45]  # noqa: E712
+    assert both[40, 82] and both[40, 45]

@@ -38,9 +38,14 @@ class ClassicalSegmenter:
 
     # A 1 px margin: detection boxes are tight, and a wider one lets GrabCut take in table (bench).
     # Two GrabCut iterations: on the bench as accurate as four, at 1.2x the pipeline's speed.
-    def __init__(self, iters: int = 2, margin_px: int = 1):
+    # Boundary pixels re-decided within 1 px by their colour mix (blur halos; bench: hard graspable
+    # IoU 0.64 -> 0.69).
+    # Parts of the object GrabCut separates (a joint of table colour) are kept within 4 px.
+    def __init__(self, iters: int = 2, margin_px: int = 1, refine_band_px: int = 1, part_gap_px: int = 4):
         self.iters = int(iters)
         self.margin_px = int(margin_px)
+        self.refine_band_px = int(refine_band_px)
+        self.part_gap_px = int(part_gap_px)
         self.image: np.ndarray | None = None
         self._objects: dict[tuple, tuple[np.ndarray, float]] = {}
 
@@ -69,6 +74,8 @@ class ClassicalSegmenter:
                 iters=self.iters,
                 margin_px=self.margin_px,
                 prior=prior,
+                refine_band_px=self.refine_band_px,
+                part_gap_px=self.part_gap_px,
             )
         return self._objects[key]
 
@@ -117,6 +124,6 @@ class ClassicalSegmenter:
 
 
 @register("segment", "classical", description="GrabCut in the box + geodesic part split (no weights)",
-          version=5)
+          version=7)
 def make_classical_segmenter(weights: str | None, **config: Any) -> ClassicalSegmenter:
     return ClassicalSegmenter(**config)
