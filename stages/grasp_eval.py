@@ -4,13 +4,19 @@ Depth comes from the depth backend (Depth Anything from local weights, or the cl
 placeholder prior); video datasets have neither metric depth nor intrinsics, so the relative
 depth is mapped to a working range in metres and a pinhole camera of the given field of view is
 assumed (parameters below). Proposals are then a prior of where a robot would grasp, ranked,
-in task mode (graspable mask) and handover mode (functional mask, graspable part kept free).
+in task mode (graspable mask) and handover mode (functional mask, graspable part kept free), and
+in baseline mode (whole object) for comparison. Such depth is a smooth prior with no side walls,
+so the search is ``outline`` by default: top-down antipodal pairs on the mask's outline
+(``egomine.grasp.outline``); ``surface`` is the 3D search for metric RGB-D.
+The depth used (millimetres, 16-bit PNG, zero away from the object) is stored for the QA
+recording's point cloud. Accuracy against synthetic truth: ``egomine.grasp.video_eval``.
 Physical outcomes are measured in simulation by ``egomine grasp-sim`` (egomine.grasp.evaluate).
 Not part of the ``shard`` pipeline: run it with ``egomine run grasp_eval -m M``.
 """
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from egomine.engine.outcome import Outcome, ok, skip
@@ -18,7 +24,7 @@ from egomine.geometry.masks import dilate, png_to_mask
 from egomine.grasp import Intrinsics, propose_grasps
 
 NAME = "grasp_eval"
-VERSION = 1
+VERSION = 2
 INPUTS = ("precontact", "segment")
 BACKENDS = ("depth",)
 PARAMS = {
@@ -28,7 +34,10 @@ PARAMS = {
     "object_thickness_m": 0.02,  # objects lie on their surface with this thickness toward the camera
     "n_samples": 300,
     "max_grasps": 10,
+    "search": "outline",  # outline | surface | both (see egomine.grasp.propose_grasps)
 }
+# Stored depth covers the object and this much of its surroundings (pixels), for the QA cloud.
+_CONTEXT_PX = 20
 
 
 def _camera(w: int, h: int, hfov_deg: float) -> Intrinsics:
@@ -36,8 +45,12 @@ def _camera(w: int, h: int, hfov_deg: float) -> Intrinsics:
     return Intrinsics(f, f, (w - 1) / 2, (h - 1) / 2, w, h)
 
 
-def _pixel(K: Intrinsics, p: np.ndarray) -> list[float]:
-    return [float(K.fx * p[0] / p[2] + K.cx), float(K.fy * p[1] / p[2] + K.cy)]
+def _depth_png(depth: np.ndarray, keep: np.ndarray) -> bytes:
+    mm = np.where(keep, np.clip(np.rint(depth * 1000.0), 0, 65535), 0).astype(np.uint16)
+    ok_, buf = cv2.imencode(".png", mm)
+    if not ok_:
+        raise RuntimeError("cannot PNG-encode the depth")
+    return buf.tobytes()
 
 
 def run(ctx) -> Outcome:
@@ -56,12 +69,13 @@ def run(ctx) -> Outcome:
     for mode, region, avoid in (("task", g, None), ("handover", f, dilate(g, 2)), ("baseline", None, None)):
         stats: dict[str, int] = {}
         grasps = propose_grasps(depth, K, obj, region, mode=mode, n_samples=p.n_samples, seed=ctx.seed,
-                                avoid_mask=avoid, max_grasps=p.max_grasps, stats=stats)
+                                avoid_mask=avoid, max_grasps=p.max_grasps, stats=stats, search=p.search)
         out[mode] = [{"position_m": gr.position, "rotation": gr.rotation, "width_m": gr.width, "score": gr.score,
-                      "contacts_px": [_pixel(K, c) for c in gr.contacts], "part": gr.part} for gr in grasps]
+                      "contacts_m": gr.contacts, "contacts_px": gr.pixels, "part": gr.part} for gr in grasps]
         numbers[f"{mode}_grasps"] = len(grasps)
         numbers[f"{mode}_best_score"] = grasps[0].score if grasps else 0.0
         numbers.update({f"{mode}_{k}": v for k, v in sorted(stats.items())})
     if numbers["task_grasps"] == 0:
         return skip("no_task_grasp", **numbers)
-    return ok({"grasps": out, "intrinsics": [K.fx, K.fy, K.cx, K.cy]}, **numbers)
+    blobs = {"depth_mm": _depth_png(depth, dilate(obj, _CONTEXT_PX))}
+    return ok({"grasps": out, "intrinsics": [K.fx, K.fy, K.cx, K.cy]}, blobs, **numbers)

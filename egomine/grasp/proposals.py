@@ -16,7 +16,10 @@ from typing import Literal
 import cv2
 import numpy as np
 
+from egomine.grasp.outline import OutlineContacts, outline_contacts
+
 Mode = Literal["task", "handover", "baseline"]
+Search = Literal["surface", "outline", "both"]
 _PART_OF_MODE = {"task": "graspable", "handover": "functional", "baseline": "object"}
 
 
@@ -62,6 +65,7 @@ class Grasp:
     contacts: np.ndarray  # (2, 3)
     part: str
     scores: dict[str, float] = field(default_factory=dict)
+    pixels: np.ndarray | None = None  # (2, 2) contact pixels (u, v) as seen (outline: the edge pixels)
 
 
 def _check_image(name: str, a: np.ndarray, K: Intrinsics) -> None:
@@ -370,6 +374,7 @@ def propose_grasps(
     max_grasps: int = 20,
     stats: dict[str, int] | None = None,
     support_plane: np.ndarray | None = None,
+    search: Search = "surface",
 ) -> list[Grasp]:
     """Ranked collision-free antipodal grasps with both contacts in the region, best first.
 
@@ -382,10 +387,17 @@ def propose_grasps(
     ``support_plane`` (a, b, c, d) with a x + b y + c z + d = 0 in the camera frame, unit normal
     towards the camera, is fitted by RANSAC to the non-object pixels when not given; without
     one there is no hidden side to grasp and single-view antipodal pairs are rarely found.
-    ``stats``, when given, is filled with how many sampled contacts each check rejected.
+    ``search``: "surface" casts from sampled surface points through the 2.5D solid (metric depth:
+    RGB-D, simulation); "outline" pairs points of the mask's outline, top-down (a flat tool seen
+    from above, pseudo-depth of video: see ``egomine.grasp.outline``; a support plane fitted
+    around the object stands in for a missing global one); "both" ranks the union.
+    ``stats``, when given, is filled with how many sampled contacts each check rejected
+    (outline checks are prefixed ``outline_``).
     """
     if mode not in _PART_OF_MODE:
         raise ValueError(f"mode must be one of {sorted(_PART_OF_MODE)}, got {mode!r}")
+    if search not in ("surface", "outline", "both"):
+        raise ValueError(f"search must be surface, outline or both, got {search!r}")
     depth = np.asarray(depth, dtype=np.float64)
     _check_image("depth", depth, K)
     obj = np.asarray(object_mask, dtype=bool)
@@ -414,31 +426,123 @@ def propose_grasps(
         raise ValueError(
             f"support_plane must be (a, b, c, d) with a unit normal facing the camera, got {plane}"
         )
-    pts, flags, normals, scene = _object_cloud(depth, K, obj, valid, region, avoid, plane, voxel_m)
-    usable = flags[:, 0] & (np.linalg.norm(normals, axis=1) > 0.5)
-    if mode != "baseline":
-        usable &= ~flags[:, 1]
-    cand = np.nonzero(usable)[0]
-    if len(cand) == 0:
-        return []
-    sel = rng.choice(cand, size=min(n_samples, len(cand)), replace=False)
-    p1, n1 = pts[sel], normals[sel]
-    guess, has_exit = _cast_through(scene, p1, n1, gripper.max_opening_m + 0.01, voxel_m, K.fx)
-
+    count = stats if stats is not None else {}
     cos_fc = np.cos(np.radians(friction_deg))
-    dt = cv2.distanceTransform(region.astype(np.uint8), cv2.DIST_L2, 5)
-    dt_max = max(float(dt.max()), 1e-6)
+    prefer = -plane[:3] if plane is not None else np.array([0.0, 0.0, 1.0])
+    if search == "outline":
+        pts, px = _backproject_px(depth, K, obj)
+        flags = np.stack([region[px[:, 1], px[:, 0]], avoid[px[:, 1], px[:, 0]]], axis=1)
+        cands = _Candidates.empty()
+    else:
+        pts, flags, normals, scene = _object_cloud(depth, K, obj, valid, region, avoid, plane, voxel_m)
+        cands = _surface_candidates(
+            pts, flags, normals, scene, K, region, mode, gripper, n_samples, rng, cos_fc, voxel_m, prefer, count
+        )
+        if cands is None:
+            return []
+    if search != "surface":
+        local = plane if plane is not None else _local_plane(depth, K, obj, valid, rng)
+        if local is not None:
+            oc = outline_contacts(
+                depth, K, obj, valid, region, avoid, local, mode != "baseline", n_samples, rng, cos_fc, gripper,
+                count,
+            )
+            cands = cands.concat(_Candidates.from_outline(oc))
     # Collision cloud: the background near the object coarsely, the object (with walls) finely.
     lo, hi = pts.min(0) - 0.2, pts.max(0) + 0.2
     bg = scene_pts[((scene_pts >= lo) & (scene_pts <= hi)).all(1)]
     if plane is not None:  # the plane itself is checked exactly; its noisy inliers would only add false hits
         bg = bg[bg @ plane[:3] + plane[3] > 0.004]
     scene_cloud = np.concatenate([bg[_voxel_keep(bg, 0.005)], pts[_voxel_keep(pts, 1.5 * voxel_m)]])
-    avoid_cloud = pts[flags[:, 1]]
-    prefer = -plane[:3] if plane is not None else np.array([0.0, 0.0, 1.0])
+    return _select(cands, K, gripper, scene_cloud, pts[flags[:, 1]], plane, mode, max_grasps, count)
+
+
+@dataclass
+class _Candidates:
+    """Contact pairs that passed the pair checks, from either search, before the collision check."""
+
+    c0: np.ndarray  # (M, 3)
+    c1: np.ndarray
+    axis: np.ndarray  # (M, 3) unit closing axis, c0 to c1
+    width: np.ndarray  # (M,) metres
+    antipodal: np.ndarray  # (M,) in [0, 1]
+    centred: np.ndarray
+    prefer: np.ndarray  # (M, 3) preferred approach direction
+    pixels: np.ndarray  # (M, 2, 2) contact pixels (u, v); NaN: project the 3D contacts
+    outline: np.ndarray  # (M,) bool: from the outline search (for the stats)
+
+    @staticmethod
+    def empty() -> _Candidates:
+        z, z3 = np.zeros(0), np.zeros((0, 3))
+        return _Candidates(z3, z3, z3, z, z, z, z3, np.zeros((0, 2, 2)), np.zeros(0, bool))
+
+    @staticmethod
+    def from_outline(oc: OutlineContacts) -> _Candidates:
+        axis = oc.contacts[:, 1] - oc.contacts[:, 0]
+        width = np.linalg.norm(axis, axis=1)
+        axis /= np.maximum(width, 1e-12)[:, None]
+        return _Candidates(oc.contacts[:, 0], oc.contacts[:, 1], axis, width, oc.antipodal, oc.centred,
+                           oc.approach, oc.pixels, np.ones(len(width), bool))
+
+    def concat(self, o: _Candidates) -> _Candidates:
+        return _Candidates(*(np.concatenate([a, b]) for a, b in zip(self.__dict__.values(), o.__dict__.values(),
+                                                                    strict=True)))
+
+
+def _local_plane(
+    depth: np.ndarray, K: Intrinsics, obj: np.ndarray, valid: np.ndarray, rng: np.random.Generator
+) -> np.ndarray | None:
+    """Support plane fitted to a ring of non-object pixels around the object (least squares if RANSAC fails).
+
+    Pseudo-depth of video is not planar over the whole frame, but is nearly so around one object.
+    """
+    k = np.ones((3, 3), np.uint8)
+    ring = cv2.dilate(obj.astype(np.uint8), k, iterations=15).astype(bool)
+    ring &= ~cv2.dilate(obj.astype(np.uint8), k, iterations=2).astype(bool) & valid
+    pts, _ = _backproject_px(depth, K, ring)
+    if len(pts) < 20:
+        return None
+    sub = pts[rng.choice(len(pts), size=min(len(pts), 2000), replace=False)]
+    plane = _fit_plane(sub, rng)
+    if plane is not None:
+        return plane
+    centre = pts.mean(0)
+    nrm = np.linalg.svd(pts - centre, full_matrices=False)[2][-1]
+    if nrm @ centre > 0:
+        nrm = -nrm
+    return np.append(nrm, -nrm @ centre)
+
+
+def _surface_candidates(
+    pts: np.ndarray,
+    flags: np.ndarray,
+    normals: np.ndarray,
+    scene: _Scene | _Heightmap,
+    K: Intrinsics,
+    region: np.ndarray,
+    mode: Mode,
+    gripper: Gripper,
+    n_samples: int,
+    rng: np.random.Generator,
+    cos_fc: float,
+    voxel_m: float,
+    prefer: np.ndarray,
+    count: dict[str, int],
+) -> _Candidates | None:
+    """Pairs from sampled surface contacts cast through the solid; None when no contact can be sampled."""
+    usable = flags[:, 0] & (np.linalg.norm(normals, axis=1) > 0.5)
+    if mode != "baseline":
+        usable &= ~flags[:, 1]
+    cand = np.nonzero(usable)[0]
+    if len(cand) == 0:
+        return None
+    sel = rng.choice(cand, size=min(n_samples, len(cand)), replace=False)
+    p1, n1 = pts[sel], normals[sel]
+    guess, has_exit = _cast_through(scene, p1, n1, gripper.max_opening_m + 0.01, voxel_m, K.fx)
+    dt = cv2.distanceTransform(region.astype(np.uint8), cv2.DIST_L2, 5)
+    dt_max = max(float(dt.max()), 1e-6)
 
     # Vectorised pair checks: opposite contact, region, width, friction cone.
-    count = stats if stats is not None else {}
     count.update(sampled=len(sel), no_exit=int((~has_exit).sum()))
     i_ok = np.nonzero(has_exit)[0]
     j_of, d_of = _nearest(pts, guess[i_ok])
@@ -459,34 +563,56 @@ def propose_grasps(
     vi = np.clip(np.rint(K.fy * centre[:, 1] / centre[:, 2] + K.cy), 0, K.height - 1).astype(np.int64)
     anti_s = (anti - cos_fc) / (1 - cos_fc)
     centred = dt[vi, ui] / dt_max
-    partial = 0.4 * anti_s + 0.3 * centred
+    a = np.nonzero(alive)[0]
+    n = len(a)
+    return _Candidates(p1[i_ok[a]], pts[j_of[a]], axis[a], width[a], anti_s[a], centred[a], np.tile(prefer, (n, 1)),
+                       np.full((n, 2, 2), np.nan), np.zeros(n, bool))
 
-    # Collision checks best-first; clearance and approach add at most 0.3, so stop once no
-    # remaining pair can beat the current max_grasps-th score.
+
+def _project(K: Intrinsics, p: np.ndarray) -> np.ndarray:
+    return np.column_stack([K.fx * p[:, 0] / p[:, 2] + K.cx, K.fy * p[:, 1] / p[:, 2] + K.cy])
+
+
+def _select(
+    cands: _Candidates,
+    K: Intrinsics,
+    gripper: Gripper,
+    scene_cloud: np.ndarray,
+    avoid_cloud: np.ndarray,
+    plane: np.ndarray | None,
+    mode: Mode,
+    max_grasps: int,
+    count: dict[str, int],
+) -> list[Grasp]:
+    """Collision checks best-first; the ``max_grasps`` best collision-free grasps."""
+    # Clearance and approach add at most 0.3, so stop once no remaining pair can beat the
+    # current max_grasps-th score.
+    partial = 0.4 * cands.antipodal + 0.3 * cands.centred
     grasps: list[Grasp] = []
     count.update(collision=0, accepted=0)
-    for c in sorted(np.nonzero(alive)[0], key=lambda c: (-partial[c], c)):
+    if cands.outline.any() or "outline_sampled" in count:
+        count.update(outline_collision=0, outline_accepted=0)
+    for c in sorted(range(len(partial)), key=lambda c: (-partial[c], c)):
         if len(grasps) >= max_grasps and partial[c] + 0.3 < sorted(g.score for g in grasps)[-max_grasps]:
             break
-        i, j = i_ok[c], j_of[c]
-        g = _best_approach(
-            p1[i], pts[j], axis[c], float(width[c]), prefer, gripper, scene_cloud, avoid_cloud, plane
-        )
+        c0, c1, width = cands.c0[c], cands.c1[c], float(cands.width[c])
+        g = _best_approach(c0, c1, cands.axis[c], width, cands.prefer[c], gripper, scene_cloud, avoid_cloud, plane)
+        tag = "outline_" if cands.outline[c] else ""
         if g is None:
-            count["collision"] += 1
+            count[tag + "collision"] += 1
             continue
-        count["accepted"] += 1
+        count[tag + "accepted"] += 1
         pos, R, clearance, align = g
         parts = {
-            "antipodal": float(anti_s[c]),
-            "centred": float(centred[c]),
+            "antipodal": float(cands.antipodal[c]),
+            "centred": float(cands.centred[c]),
             "clearance": clearance,
             "approach": align,
         }
         score = float(partial[c]) + 0.2 * clearance + 0.1 * align
-        grasps.append(
-            Grasp(pos, R, float(width[c]), score, np.stack([p1[i], pts[j]]), _PART_OF_MODE[mode], parts)
-        )
+        contacts = np.stack([c0, c1])
+        px = cands.pixels[c] if np.isfinite(cands.pixels[c]).all() else _project(K, contacts)
+        grasps.append(Grasp(pos, R, width, score, contacts, _PART_OF_MODE[mode], parts, px))
     grasps.sort(key=lambda g: -g.score)  # stable: ties keep best-first order
     return grasps[:max_grasps]
 

@@ -12,6 +12,12 @@ Entity layout (``<id>`` is the item id; the timeline ``frame`` is the source's o
     item/<id>/tooluse/image            the tool-use pre-contact frame, .../masks (tool 3, target 4), .../boxes
     item/<id>/correspond/image         tool-use frame | take pre-contact frame, .../link from the functional
                                        point to its correspondence
+    item/<id>/precontact/image/grasps/<mode>
+                                       grasp_eval's grasps (task, handover, baseline): contact pairs as line
+                                       segments with their contact points, labelled with mode, rank and score
+    item/<id>/grasp                    the same grasps in 3D, camera frame (RDF, metres): .../cloud the
+                                       back-projected object region, .../<mode>/gripper fingers and palm as
+                                       Boxes3D, .../<mode>/approach Arrows3D, .../<mode>/contacts Points3D
     item/<id>/numbers/<stage>/<name>   each stage's recorded numbers as scalars, at the stage's frame
     item/<id>/status                   a text document: each stage's status, reason and numbers
 
@@ -33,6 +39,7 @@ from egomine.engine.results import item_results, manifest_items
 from egomine.engine.runner import select_items
 from egomine.errors import EgomineError
 from egomine.geometry.masks import png_to_mask
+from egomine.grasp.pose import gripper_boxes_3d
 from egomine.manifest import Manifest
 from egomine.mining import dets
 from egomine.types import HandSide, HandState
@@ -42,6 +49,9 @@ CLASSES = [(0, "background", (0, 0, 0, 0)), (1, "graspable", (40, 200, 60, 150))
            (4, "target", (60, 140, 250, 140))]
 HAND_RGB = {HandSide.LEFT: (60, 160, 255), HandSide.RIGHT: (255, 120, 40)}
 OBJECT_RGB = (250, 230, 60)
+GRASP_RGB = {"task": (40, 200, 60), "handover": (230, 60, 200), "baseline": (160, 160, 160)}
+# Grasps drawn per mode (best first): enough to see the spread, few enough to read.
+GRASPS_DRAWN = 5
 
 
 def _jpeg(img: np.ndarray, quality: int) -> rr.EncodedImage:
@@ -174,11 +184,43 @@ class _ItemLogger:
             self.log("correspond/image/link", rr.LineStrips2D([np.vstack([a, b])], colors=(230, 60, 200),
                                                               labels=cor.data["method"]))
 
+    def log_grasps(self) -> None:
+        if (ge := self.ok("grasp_eval")) is None or (pre := self.ok("precontact")) is None:
+            return
+        pf = pre.data["precontact_frame"]
+        img = self.frames.read(pf)
+        fx, fy, cx, cy = ge.data["intrinsics"]
+        mm = cv2.imdecode(np.frombuffer(ge.blob("depth_mm"), np.uint8), cv2.IMREAD_UNCHANGED)
+        v, u = np.nonzero(mm)
+        z = mm[v, u].astype(np.float64) / 1000.0
+        cloud = np.stack([(u - cx) * z / fx, (v - cy) * z / fy, z], 1)
+        self.at(pf)
+        self.rec.log(f"{self.base}/grasp", rr.ViewCoordinates.RDF, static=True)
+        self.log("grasp/cloud", rr.Points3D(cloud, colors=img[v, u, ::-1], radii=0.001))
+        for mode, grasps in ge.data["grasps"].items():
+            grasps = grasps[:GRASPS_DRAWN]
+            if not grasps:
+                continue
+            col, labels = GRASP_RGB.get(mode, OBJECT_RGB), [f"{mode} #{i} {g['score']:.2f}" for i, g in enumerate(grasps)]
+            px = np.asarray([g["contacts_px"] for g in grasps], np.float64)
+            self.log(f"precontact/image/grasps/{mode}", rr.LineStrips2D(px, colors=col, radii=0.8, labels=labels))
+            self.log(f"precontact/image/grasps/{mode}/contacts", rr.Points2D(px.reshape(-1, 2), colors=col, radii=2.0))
+            boxes = [gripper_boxes_3d(g["position_m"], g["rotation"], g["width_m"]) for g in grasps]
+            self.log(f"grasp/{mode}/gripper", rr.Boxes3D(
+                centers=np.concatenate([b[0] for b in boxes]), half_sizes=np.concatenate([b[1] for b in boxes]),
+                quaternions=[rr.Quaternion(xyzw=q) for b in boxes for q in b[2]], colors=col,
+                labels=[lab for lab in labels for _ in range(3)]))
+            pos = np.asarray([g["position_m"] for g in grasps], np.float64)
+            appr = np.asarray([np.asarray(g["rotation"])[:, 2] for g in grasps], np.float64) * 0.06
+            self.log(f"grasp/{mode}/approach", rr.Arrows3D(origins=pos - appr, vectors=appr, colors=col, labels=labels))
+            self.log(f"grasp/{mode}/contacts", rr.Points3D(
+                np.asarray([g["contacts_m"] for g in grasps], np.float64).reshape(-1, 3), colors=col, radii=0.002))
+
     def log_numbers(self) -> None:
         keys = self.key_frames()
         frame_of = {"contact": "contact", "precontact": "precontact", "tooluse": "tooluse",
                     "correspond": "precontact", "segment": "precontact", "quality": "precontact",
-                    "shard": "precontact"}
+                    "shard": "precontact", "grasp_eval": "precontact"}
         lines = [f"# {self.item.id}: {self.item.data['take']['narration']} ({self.item.data['video_id']})", ""]
         for name, r in self.res.items():
             rec = r.record
@@ -195,6 +237,7 @@ class _ItemLogger:
         self.log_contact()
         self.log_precontact()
         self.log_tooluse()
+        self.log_grasps()
         self.log_numbers()
 
 

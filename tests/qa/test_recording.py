@@ -13,7 +13,7 @@ from rerun.chunk import RrdReader
 from egomine.engine import runner
 from egomine.engine.results import item_results, manifest_items
 from egomine.errors import EgomineError
-from egomine.qa.recording import write_recording
+from egomine.qa.recording import GRASPS_DRAWN, write_recording
 from tests.conftest import make_manifest
 
 
@@ -30,8 +30,9 @@ def _read(path) -> tuple[dict[str, set[int]], set[str], set[str]]:
 
 
 def test_recording_of_a_demo_item_holds_its_decisions(mined, tmp_path):
+    runner.run_pipeline(mined, "grasp_eval", progress=False)  # on demand, not part of shard
     run, items = manifest_items(mined)
-    item = items[0]
+    item = next(it for it in items if item_results(run, it)["grasp_eval"].ok)
     res = item_results(run, item)
     out = write_recording(mined, tmp_path / "qa.rrd", items=[item.id], stride=25)
     frames, static, timelines = _read(out)
@@ -45,6 +46,9 @@ def test_recording_of_a_demo_item_holds_its_decisions(mined, tmp_path):
                 "numbers/segment/graspable_score", "numbers/quality/quality", "status"]
     if res["tooluse"].ok:
         expected += ["tooluse/image/masks", "correspond/image/link"]
+    grasp = ["precontact/image/grasps/task", "precontact/image/grasps/task/contacts", "grasp/cloud",
+             "grasp/task/gripper", "grasp/task/approach", "grasp/task/contacts", "numbers/grasp_eval/task_grasps"]
+    expected += grasp + [e.replace("task", "baseline") for e in grasp]
     missing = [e for e in expected if f"{base}/{e}" not in frames]
     assert not missing
     cf, pf = res["contact"].data["contact_frame"], res["precontact"].data["precontact_frame"]
@@ -52,6 +56,11 @@ def test_recording_of_a_demo_item_holds_its_decisions(mined, tmp_path):
     assert {cf, pf} <= frames[f"{base}/frame"]
     assert frames[f"{base}/frame/contact_points"] == {cf}
     assert frames[f"{base}/precontact/image/masks"] == {pf}
+    assert frames[f"{base}/grasp/task/gripper"] == frames[f"{base}/precontact/image/grasps/task"] == {pf}
+    assert f"{base}/grasp" in static  # camera-frame view coordinates
+    boxes = [c for c in RrdReader(out).stream() if c.entity_path == f"{base}/grasp/task/gripper"]
+    n_task = min(len(res["grasp_eval"].data["grasps"]["task"]), GRASPS_DRAWN)
+    assert boxes[0].num_rows == 1 and len(boxes[0].to_record_batch().column("Boxes3D:half_sizes")[0]) == 3 * n_task
     window = sorted(int(f) for f in res["detect"].data["take"])
     assert min(frames[f"{base}/frame"]) == window[0]
     # rerun's own CLI loads and checks it the way the viewer would.
