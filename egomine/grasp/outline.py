@@ -5,14 +5,17 @@ side walls, so contacts cast along the (vertical) surface normals find no opposi
 silhouette still tells where a parallel-jaw gripper descending towards the table can close: at two
 outline points whose outward normals, in the support plane, are opposed within the friction cone.
 Outline pixels are lifted to 3D with their depth (a median over nearby object pixels, as edge
-pixels of real depth are unreliable), normals are taken perpendicular to the outline's tangent in
-the support plane (perspective does not preserve image normals), and each contact is put a little
-below the top edge, half the object's local thickness above the table, so that a finger beside the
-object neither slides off its top nor touches the table.
+pixels of real depth are unreliable): with vertical sides that is where the footprint ends, be the
+pixel a top edge or, on the near side of a thick object, the foot of a visible side. Normals are
+taken perpendicular to the outline's tangent in the support plane (perspective does not preserve
+image normals). Each contact is put below the object's local top (the highest object points
+nearby), half way down to the table under the finger, so that a finger beside the object neither
+slides off its top nor touches the table.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -55,17 +58,16 @@ def _outline(obj: np.ndarray) -> list[np.ndarray]:
     return [c[:, 0, :].astype(np.int64) for c in cs if len(c) >= 8]
 
 
-def _edge_depth(depth: np.ndarray, obj: np.ndarray, uv: np.ndarray, r: int = 2) -> np.ndarray:
-    """Median depth of the object pixels in a (2r+1)^2 window around each outline pixel."""
-    h, w = obj.shape
+def _window(img: np.ndarray, keep: np.ndarray, uv: np.ndarray, r: int) -> np.ndarray:
+    """Values of ``img`` where ``keep`` (NaN elsewhere) in a (2r+1)^2 window around each pixel: (n, (2r+1)^2)."""
+    h, w = keep.shape
     d = np.arange(-r, r + 1)
     uu = np.clip(uv[:, 0, None, None] + d[None, None, :], 0, w - 1)
     vv = np.clip(uv[:, 1, None, None] + d[None, :, None], 0, h - 1)
-    vals = np.where(obj[vv, uu], depth[vv, uu], np.nan).reshape(len(uv), -1)
-    return np.nanmedian(vals, axis=1)
+    return np.where(keep[vv, uu], img[vv, uu], np.nan).reshape(len(uv), -1)
 
 
-def _clear_height(
+def _table_height(
     depth: np.ndarray,
     K: Intrinsics,
     obj: np.ndarray,
@@ -77,11 +79,12 @@ def _clear_height(
     d0: float,
     gripper: Gripper,
 ) -> np.ndarray:
-    """Height of each top edge point over the highest table point under its open finger's footprint.
+    """Height of the highest table point under the open finger's footprint at each outline point.
 
     The footprint (outward from the contact by the opening margin plus the finger's thickness,
-    along the outline by the finger's width) is sampled at the top edge's height, projected into
-    the image and read back from the depth; where no table is seen there, the support plane counts.
+    along the outline by the finger's width) is sampled at the outline point's height, projected
+    into the image and read back from the depth; where no table is seen there, the support plane
+    (height 0) counts.
     """
     h, w = obj.shape
     tn = t / np.maximum(np.linalg.norm(t, axis=1), 1e-12)[:, None]
@@ -97,7 +100,7 @@ def _clear_height(
     table = inb & valid[v, u] & ~obj[v, u]
     p = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones(u.shape)], -1) * depth[v, u][..., None]
     hb = np.where(table, p @ up + d0, -np.inf).max(1)
-    return (top @ up + d0) - np.maximum(hb, np.where(np.isfinite(hb), -np.inf, 0.0))
+    return np.maximum(hb, np.where(np.isfinite(hb), -np.inf, 0.0))
 
 
 def outline_contacts(
@@ -125,9 +128,15 @@ def outline_contacts(
     h, w = obj.shape
     blur = cv2.GaussianBlur(obj.astype(np.float32), (0, 0), 1.5)
     gu, gv = cv2.Sobel(blur, cv2.CV_32F, 1, 0), cv2.Sobel(blur, cv2.CV_32F, 0, 1)
+    v, u = np.nonzero(obj & valid)
+    height = np.full(obj.shape, np.nan)
+    height[v, u] = (_rays(K, np.column_stack([u, v]).astype(np.float64)) * depth[v, u][:, None]) @ up + d0
     uv_all, top_all, n_all, t_all = [], [], [], []
     for c in _outline(obj):
-        z = _edge_depth(depth, obj & valid, c)
+        with warnings.catch_warnings():  # no valid object pixel near: NaN, dropped below
+            warnings.simplefilter("ignore", RuntimeWarning)
+            z = np.nanmedian(_window(depth, obj & valid, c, 1), axis=1)
+            top_h = np.nanpercentile(_window(height, obj & valid, c, 3), 90, axis=1)
         top = _rays(K, c) * z[:, None]
         # Tangent in the support plane from neighbours along the closed outline.
         t = np.roll(top, -_TANGENT_PX, 0) - np.roll(top, _TANGENT_PX, 0)
@@ -140,7 +149,9 @@ def outline_contacts(
         r2 = _rays(K, c + 2.0 * g2)
         out = r2 * ((top @ up) / np.where(np.abs(r2 @ up) > 1e-9, r2 @ up, 1e-9))[:, None] - top
         n[(n * out).sum(1) < 0] *= -1
-        thick = _clear_height(depth, K, obj, valid, top, n, t, up, d0, gripper)
+        thick = top_h - _table_height(depth, K, obj, valid, top, n, t, up, d0, gripper)
+        # Contact height reference: the outline point moved along "up" to the local top.
+        top = top + (top_h - (top @ up + d0))[:, None] * up
         # Outline pixels on the image border are where the view ends, not where the object does.
         inner = (c[:, 0] > 0) & (c[:, 0] < w - 1) & (c[:, 1] > 0) & (c[:, 1] < h - 1) & np.isfinite(z)
         uv_all.append(c[inner]), top_all.append(top[inner]), n_all.append(n[inner]), t_all.append(thick[inner])

@@ -589,8 +589,9 @@ def _select(
     # current max_grasps-th score.
     partial = 0.4 * cands.antipodal + 0.3 * cands.centred
     grasps: list[Grasp] = []
-    count.update(collision=0, accepted=0)
-    if cands.outline.any() or "outline_sampled" in count:
+    if "sampled" in count:  # each search counts its own checks
+        count.update(collision=0, accepted=0)
+    if "outline_sampled" in count:
         count.update(outline_collision=0, outline_accepted=0)
     for c in sorted(range(len(partial)), key=lambda c: (-partial[c], c)):
         if len(grasps) >= max_grasps and partial[c] + 0.3 < sorted(g.score for g in grasps)[-max_grasps]:

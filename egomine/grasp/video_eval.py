@@ -12,12 +12,14 @@ counts as on part X within ``tol_px`` when the nearest true part pixel is X's an
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
 from egomine.engine.results import item_results, manifest_items
+from egomine.engine.runner import run_pipeline
 from egomine.manifest import Manifest
 from egomine.synth.truth import load_ground_truth
 
@@ -95,3 +97,25 @@ def _summary(items: list[ItemGrasps]) -> dict[str, float]:
         s[f"{m}_on_part_tol_pct"] = _pct([b for i in scored for b in i.on_part_tol[m]])
         s[f"{m}_top1_on_part_tol_pct"] = _pct([i.on_part_tol[m][0] for i in scored if i.on_part_tol[m]])
     return s
+
+
+def grasp_rows(summary: dict[str, float]) -> list[dict]:
+    """One row per mode (flat dicts, for ``egomine.bench.format_rows``)."""
+    return [{"mode": m, "part": _TARGET[m], "items with a grasp (%)": summary[f"{m}_items_pct"],
+             "both contacts on part (%)": summary[f"{m}_on_part_pct"],
+             "within 2 px (%)": summary[f"{m}_on_part_tol_pct"],
+             "best grasp within 2 px (%)": summary[f"{m}_top1_on_part_tol_pct"]} for m in MODES]
+
+
+def bench_grasps(manifest: Manifest, workers: int = 1) -> dict:
+    """Run ``grasp_eval`` on a mined synthetic store (up to ``segment``), then score it.
+
+    Returns ``summary`` (``evaluate_grasps``), ``rows`` (``grasp_rows``) and ``seconds_per_item``
+    (wall time of the stage run; near 0 when the store already holds the results).
+    """
+    t0 = time.perf_counter()
+    done = run_pipeline(manifest, "grasp_eval", workers=workers, executor="process" if workers > 1 else "local",
+                        progress=False)
+    wall = time.perf_counter() - t0
+    summary, _ = evaluate_grasps(manifest)
+    return {"summary": summary, "rows": grasp_rows(summary), "seconds_per_item": wall / max(1, done.items)}
