@@ -24,7 +24,7 @@ from egomine.geometry.masks import dilate, png_to_mask
 from egomine.grasp import Intrinsics, propose_grasps
 
 NAME = "grasp_eval"
-VERSION = 2
+VERSION = 3
 INPUTS = ("precontact", "segment")
 BACKENDS = ("depth",)
 PARAMS = {
