@@ -10,12 +10,12 @@ from egomine.geometry.masks import png_to_mask
 from egomine.geometry.sampling import farthest_mask_point, snap_into_mask
 
 NAME = "correspond"
-VERSION = 4
+VERSION = 5
 INPUTS = ("functional", "precontact")
 BACKENDS = ("correspond",)
 PARAMS = {
     "snap_erode_px": 2,
-    "inset_frac": 0.1,  # the point moves this fraction of the way toward the mean grasp point
+    "inset_frac": 0.1,  # a matched point moves this fraction of the way toward the mean grasp point
     "min_separation_frac": 0.5,  # a match nearer the grasp points than this share of the farthest
     # object point's distance is replaced by that farthest point
 }
@@ -41,11 +41,11 @@ def run(ctx) -> Outcome:
         ratio = float(np.linalg.norm(np.asarray(point) - centre) / max(1e-6, np.linalg.norm(far - centre)))
         if ratio < ctx.params.min_separation_frac:
             point, method, score = tuple(far), f"farthest_guard({method})", min(score, 0.5)
-    # Both paths find the functional part's extreme pixel (nearest the target, or farthest from the
-    # grasp); a prompt there sits on the outline, often in a gap (between tines). A little way back
-    # toward the grasp points it lies on the part itself.
+    # A matched point is the functional part's extreme pixel (nearest the target); a prompt there sits
+    # on the outline, often in a gap (between tines). A little way back toward the grasp points it
+    # lies on the part itself. The far-end point of the take frame is already inside.
     inset = np.asarray(point, np.float64)
-    if len(grasp):
+    if len(grasp) and method != "same_frame":
         inset = inset + ctx.params.inset_frac * (grasp.mean(0) - inset)
     snapped, moved = snap_into_mask(inset[None], mask, ctx.params.snap_erode_px)
     dist = float(np.min(np.hypot(*(grasp - snapped[0]).T))) if len(grasp) else float("nan")

@@ -1,5 +1,11 @@
-"""functional: the functional point — from the tool-use clip when there is one, else the point of
-the object farthest from the grasp points (the seed's farthest sampling). Records which path."""
+"""functional: the functional point — from the tool-use clip when there is one, else the far end of
+the object from the grasp points (the seed's farthest sampling). Records which path.
+
+The far-end point is the middle of the object's far end (egomine.geometry.sampling.far_end_point,
+on the object's own colours: egomine.geometry.segmentation.object_coloured), not its extreme
+pixel: the extreme sits on the outline, and for a fork between tines (bench, easy: 65 % of far-end
+points inside the functional part at the extreme, 87 % at the middle).
+"""
 
 from __future__ import annotations
 
@@ -7,13 +13,16 @@ import numpy as np
 
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
-from egomine.geometry.sampling import farthest_mask_point
+from egomine.geometry.sampling import far_end_point
+from egomine.geometry.segmentation import object_coloured
 
 NAME = "functional"
-VERSION = 1
+VERSION = 2
 INPUTS = ("tooluse", "precontact")
 OPTIONAL_INPUTS = ("tooluse",)
-PARAMS = {}
+PARAMS = {
+    "far_frac": 0.3,  # the far end: object pixels beyond this share of the farthest distance from the grasp
+}
 
 
 def run(ctx) -> Outcome:
@@ -21,8 +30,9 @@ def run(ctx) -> Outcome:
     if use.ok:
         return ok({"path": "tooluse", "frame": use.data["precontact_frame"], "window": "use",
                    "point": use.data["functional_point"], "box": use.data["tool_box"]})
-    mask = png_to_mask(pre.blob("object_mask"))
-    point = farthest_mask_point(mask, np.asarray(pre.data["grasp_points"], np.float64))
+    image = ctx.dataset.frames(ctx.item.data["video_id"]).read(pre.data["precontact_frame"])
+    solid = object_coloured(image, png_to_mask(pre.blob("object_mask")))
+    point = far_end_point(solid, np.asarray(pre.data["grasp_points"], np.float64), ctx.params.far_frac)
     return ok({"path": "farthest", "frame": pre.data["precontact_frame"], "window": "take", "point": point,
                "box": pre.data["object_box"], "tooluse_reason": use.record.reason},
               tooluse_reason=use.record.reason)

@@ -20,6 +20,7 @@ from egomine.geometry.features import default_method
 from egomine.geometry.homography import check_homography, project_points
 from egomine.geometry.masks import mask_box, mask_to_png
 from egomine.geometry.sampling import snap_into_mask
+from egomine.geometry.segmentation import object_coloured
 from egomine.mining import dets
 from egomine.mining.critical import annotated_first, annotated_precontact
 from egomine.mining.plate import change_mask, plate_frames
@@ -64,7 +65,8 @@ PARAMS = {
     "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this
     "plate_min_diff": 18.0,  # Lab distance below which a change is noise
     "plate_min_area_ratio": 0.08,  # a footprint smaller than this share of the box is not the object
-    "plate_min_box_iou": 0.7,  # the footprint's box must match the object's box
+    "plate_min_box_iou": 0.7,
+    "plate_union": True,  # the footprint's box must match the object's box
 }
 
 
@@ -101,6 +103,9 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
     seg = ctx.backend("segment")
     seg.set_image(img_p)
     obj = seg.predict(box=box_p, multimask=True, mask_prior=mask)
+    if mask is not None and p.plate_union:
+        plain = seg.predict(box=box_p, multimask=True)
+        return obj.mask | plain.mask, max(obj.score, plain.score), "plate+segmenter", numbers
     return obj.mask, obj.score, "plate" if mask is not None else "segmenter", numbers
 
 
@@ -145,7 +150,8 @@ def run(ctx) -> Outcome:
     obj_mask, obj_score, source, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
-    snapped, moved = snap_into_mask(grasp, obj_mask, p.snap_erode_px)
+    # Into the object's own colours: not onto table seen through a ring handle the mask filled.
+    snapped, moved = snap_into_mask(grasp, object_coloured(img_p, obj_mask), p.snap_erode_px)
     data = {
         "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": est.H, "object_box": box_p,
         "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,

@@ -114,6 +114,26 @@ def farthest_mask_point(mask: np.ndarray, from_points: np.ndarray) -> Point:
     return (float(pix[i, 0]), float(pix[i, 1]))
 
 
+def far_end_point(mask: np.ndarray, from_points: np.ndarray, far_frac: float = 0.3) -> Point:
+    """The most interior pixel (largest distance to the background) of the part of ``mask`` lying
+    in the far ``far_frac`` of its distance range from the mean of ``from_points``: the middle of the
+    far end (a spoon's bowl, a fork's head) rather than its extreme pixel, which sits on the outline
+    and often in a gap."""
+    m = as_mask(mask)
+    p = _points(from_points, "from_points")
+    if not m.any():
+        raise ValueError("far_end_point: the mask is empty")
+    if len(p) == 0:
+        raise ValueError("far_end_point: no from_points given")
+    pix = _mask_pixels(m)
+    d = np.hypot(*(pix - p.mean(axis=0)).T)
+    dist = cv2.distanceTransform(np.pad(m, 1).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    inner = dist[pix[:, 1].astype(int), pix[:, 0].astype(int)]
+    score = np.where(d >= (1.0 - far_frac) * d.max(), inner + 1e-3 * d, -1.0)  # ties: the farther
+    i = int(np.argmax(score))
+    return (float(pix[i, 0]), float(pix[i, 1]))
+
+
 def negative_points_rule(mask: np.ndarray, positives: np.ndarray, offset_frac: float = 0.15) -> np.ndarray:
     """Two negative prompts ``(2, 2)``: the pixel of the (slightly eroded) mask farthest from the mean
     positive, and one ``offset_frac`` of the way back from it toward that mean, snapped into the mask."""

@@ -86,6 +86,7 @@ def _grabcut(
     margin_px: int,
     prior: np.ndarray | None = None,
     part_gap_px: int = 0,
+    upscale_to: int = _UPSCALE_TO,
 ) -> np.ndarray:
     """GrabCut on a crop: outside the grown box sure background, inside probable foreground (or, with a
     bool ``prior`` of the frame, probable fg/bg by the prior), seeds as sure fg/bg discs."""
@@ -99,7 +100,7 @@ def _grabcut(
     # Small crops are upsampled: GrabCut's smoothness term erases structures a few pixels wide
     # (thin handles at 456x256), and at 2-3x they survive.
     side = max(cx2 - cx1, cy2 - cy1)
-    s = min(_MAX_SIDE / side, max(1.0, min(_MAX_UPSCALE, _UPSCALE_TO / side)))
+    s = min(_MAX_SIDE / side, max(1.0, min(_MAX_UPSCALE, upscale_to / side)))
     crop = image[cy1:cy2, cx1:cx2]
     cw, ch = max(4, round((cx2 - cx1) * s)), max(4, round((cy2 - cy1) * s))
     small = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR) if s != 1 else crop.copy()
@@ -192,6 +193,29 @@ def refine_boundary(
     return full
 
 
+def object_coloured(image: np.ndarray, mask: np.ndarray, k: int = 4, ring_px: int = 4) -> np.ndarray:
+    """The pixels of ``mask`` whose colour is nearer the mask's own colours than its surroundings'
+    (``k`` Lab k-means centres each, from the mask and a ring ``ring_px`` wide just outside it): the
+    object without the table seen through it (between a fork's tines). The mask itself when either
+    has too few pixels or nothing would be left."""
+    image = _check_image(image)
+    m = np.asarray(mask, bool)
+    lab = cv2.cvtColor(image, cv2.COLOR_BGR2LAB).astype(np.float32)
+    ring = dilate(m, ring_px + 1) & ~dilate(m, 1)
+    fg, bg = lab[m], lab[ring]
+    if len(fg) < 4 * k or len(bg) < 4 * k:
+        return m.copy()
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
+    cv2.setRNGSeed(0)  # k-means++ draws from OpenCV's RNG
+    _, _, cf = cv2.kmeans(fg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
+    _, _, cb = cv2.kmeans(bg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
+    d_fg = np.sqrt(((fg[:, None] - cf[None]) ** 2).sum(-1)).min(1)
+    d_bg = np.sqrt(((fg[:, None] - cb[None]) ** 2).sum(-1)).min(1)
+    out = np.zeros_like(m)
+    out[m] = d_fg < d_bg
+    return out if out.any() else m.copy()
+
+
 def segment_in_box(
     image: np.ndarray,
     box: Box,
@@ -202,17 +226,19 @@ def segment_in_box(
     prior: np.ndarray | None = None,
     refine_band_px: int = 0,
     part_gap_px: int = 0,
+    refine: dict | None = None,
 ) -> tuple[np.ndarray, float]:
     """The object in ``box`` (grown by ``margin_px``): GrabCut with positives as sure foreground and
     negatives as sure background discs, and inside the box ``prior`` (bool, frame-sized) as probable
     foreground, the rest probable background; its largest component (and parts of at least 15 % of
     its area within ``part_gap_px`` of it, 0: none), with the boundary re-decided
-    within ``refine_band_px`` (``refine_boundary``, 0: off), and the heuristic score."""
+    within ``refine_band_px`` (``refine_boundary`` with the keywords ``refine``, 0: off), and the
+    heuristic score."""
     image = _check_image(image)
     mask = _grabcut(image, box, _pts(positives), _pts(negatives), iters, margin_px, prior=prior,
                     part_gap_px=part_gap_px)
     if refine_band_px > 0 and mask.any():
-        mask = refine_boundary(image, mask, band_px=refine_band_px)
+        mask = refine_boundary(image, mask, band_px=refine_band_px, **(refine or {}))
     return mask, mask_score(image, mask)
 
 
@@ -230,7 +256,9 @@ def segment_hand(image: np.ndarray, box: Box) -> tuple[np.ndarray, float]:
     skin = _skin_prior(image)
     inside = box_mask(image.shape, box)
     use_prior = inside.any() and skin[inside].mean() >= 0.15
-    mask = _grabcut(image, box, _pts(None), _pts(None), 4, 0, prior=skin if use_prior else None)
+    # Hands are blobs, not thin parts: half the upsampling of objects, a quarter of GrabCut's work.
+    mask = _grabcut(image, box, _pts(None), _pts(None), 4, 0, prior=skin if use_prior else None,
+                    upscale_to=_UPSCALE_TO // 2)
     return mask, mask_score(image, mask)
 
 

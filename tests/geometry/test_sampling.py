@@ -93,3 +93,21 @@ def test_snap_beside_a_thin_handle_stays_on_the_handle():
     out, moved = snap_into_mask(np.array([[20.0, 32.0], [20.0, 29.0]]), mask, erode_px=2)
     assert moved.tolist() == [True, False]
     assert abs(out[0, 0] - 20) <= 1 and 28 <= out[0, 1] <= 30
+
+
+def test_far_end_point_is_inside_the_far_end_not_on_its_outline():
+    from egomine.geometry.sampling import far_end_point, farthest_mask_point
+
+    # A fork seen from above: handle along x, a head, four 2 px tines with 2 px gaps.
+    mask = np.zeros((40, 120), bool)
+    mask[18:22, 5:70] = True  # handle
+    mask[12:28, 70:80] = True  # head
+    for y in (12, 16, 20, 24):
+        mask[y : y + 2, 80:100] = True  # tines
+    grasp = np.array([[10.0, 20.0]])
+    x, y = far_end_point(mask, grasp, far_frac=0.3)
+    assert mask[int(y), int(x)] and x >= 70  # on the far end, on the tool
+    fx, fy = farthest_mask_point(mask, grasp)
+    assert fx == 99  # the extreme is a tine tip
+    with pytest.raises(ValueError):
+        far_end_point(np.zeros_like(mask), grasp)

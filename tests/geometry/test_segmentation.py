@@ -5,6 +5,7 @@ import pytest
 from egomine.geometry.masks import box_mask, dilate, mask_box, mask_iou
 from egomine.geometry.segmentation import (
     mask_score,
+    object_coloured,
     refine_boundary,
     segment_hand,
     segment_in_box,
@@ -141,3 +142,17 @@ def test_segment_in_box_keeps_a_tool_part_seen_apart():
     both, _ = segment_in_box(img, box, iters=2, margin_px=1, part_gap_px=4)
     assert only_largest[40, 82] == False and only_largest[40, 45]  # noqa: E712
     assert both[40, 82] and both[40, 45]
+
+
+def test_object_coloured_drops_table_seen_between_tines():
+    img = np.full((40, 60, 3), (60, 140, 60), np.uint8)  # green table
+    mask = np.zeros((40, 60), bool)
+    mask[10:30, 10:50] = True  # a filled fork head as GrabCut returns it
+    tines = np.zeros_like(mask)
+    for y in range(10, 30, 4):
+        tines[y : y + 2, 10:50] = True
+    img[tines] = (200, 200, 200)
+    solid = object_coloured(img, mask)
+    assert solid[tines].all() and not solid[mask & ~tines].any()
+    flat = np.full_like(img, 100)
+    assert object_coloured(flat, np.zeros_like(mask)).sum() == 0

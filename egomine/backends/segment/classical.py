@@ -41,11 +41,13 @@ class ClassicalSegmenter:
     # Boundary pixels re-decided within 1 px by their colour mix (blur halos; bench: hard graspable
     # IoU 0.64 -> 0.69).
     # Parts of the object GrabCut separates (a joint of table colour) are kept within 4 px.
-    def __init__(self, iters: int = 2, margin_px: int = 1, refine_band_px: int = 1, part_gap_px: int = 4):
+    def __init__(self, iters: int = 2, margin_px: int = 1, refine_band_px: int = 1, part_gap_px: int = 4,
+                 refine_threshold: float = 0.6, refine_window_px: int = 9):
         self.iters = int(iters)
         self.margin_px = int(margin_px)
         self.refine_band_px = int(refine_band_px)
         self.part_gap_px = int(part_gap_px)
+        self.refine = {"threshold": float(refine_threshold), "window_px": int(refine_window_px)}
         self.image: np.ndarray | None = None
         self._objects: dict[tuple, tuple[np.ndarray, float]] = {}
 
@@ -76,6 +78,7 @@ class ClassicalSegmenter:
                 prior=prior,
                 refine_band_px=self.refine_band_px,
                 part_gap_px=self.part_gap_px,
+                refine=self.refine,
             )
         return self._objects[key]
 
