@@ -36,7 +36,7 @@ from egomine.mining.precontact import (
 from egomine.types import box_iou
 
 NAME = "precontact"
-VERSION = 10
+VERSION = 11
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {

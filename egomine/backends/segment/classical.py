@@ -127,6 +127,6 @@ class ClassicalSegmenter:
 
 
 @register("segment", "classical", description="GrabCut in the box + geodesic part split (no weights)",
-          version=7)
+          version=8)
 def make_classical_segmenter(weights: str | None, **config: Any) -> ClassicalSegmenter:
     return ClassicalSegmenter(**config)
