@@ -156,7 +156,7 @@ def outline_contacts(
         inner = (c[:, 0] > 0) & (c[:, 0] < w - 1) & (c[:, 1] > 0) & (c[:, 1] < h - 1) & np.isfinite(z)
         uv_all.append(c[inner]), top_all.append(top[inner]), n_all.append(n[inner]), t_all.append(thick[inner])
     if not uv_all:
-        stats.update(outline_sampled=0)
+        stats.update(outline_candidates=0, outline_sampled=0)
         return OutlineContacts.empty()
     uv, top, nrm, thick = (np.concatenate(a) for a in (uv_all, top_all, n_all, t_all))
     ok = region[uv[:, 1], uv[:, 0]]
