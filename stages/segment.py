@@ -7,13 +7,21 @@ import numpy as np
 
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import mask_to_png, png_to_mask
+from egomine.geometry.segmentation import object_coloured
 from egomine.mining.parts import disjoint, prompt_points
 
 NAME = "segment"
-VERSION = 3
+VERSION = 4
 INPUTS = ("precontact", "correspond")
 BACKENDS = ("segment",)
-PARAMS = {"min_part_area_px": 20}
+PARAMS = {
+    "min_part_area_px": 20,
+    # Pixels nearer the table's colours than the tool's are dropped from both parts: the table seen
+    # through a ring handle or between tines, and blur halos (bench, hard: graspable IoU 0.70 -> 0.76).
+    "drop_see_through": True,
+    "colour_clusters": 3,  # k-means centres of the tool's and of the surroundings' colours
+    "surround_px": 6,  # width of the ring around the tool that gives the surroundings' colours
+}
 
 
 def run(ctx) -> Outcome:
@@ -22,12 +30,16 @@ def run(ctx) -> Outcome:
     func = np.asarray([cor["point"]], np.float64)
     box = tuple(pre["object_box"])
     seg = ctx.backend("segment")
-    seg.set_image(ctx.dataset.frames(ctx.item.data["video_id"]).read(pre["precontact_frame"]))
+    image = ctx.dataset.frames(ctx.item.data["video_id"]).read(pre["precontact_frame"])
+    seg.set_image(image)
     # The object mask precontact found (and snapped the grasp points into) is the prior of both parts.
     prior = png_to_mask(ctx.inputs["precontact"].blob("object_mask"))
     g = seg.predict(*prompt_points(grasp, func), box=box, multimask=True, mask_prior=prior)
     f = seg.predict(*prompt_points(func, grasp), box=box, multimask=True, mask_prior=prior)
     gm, fm = disjoint(g.mask, f.mask, grasp, func)
+    if ctx.params.drop_see_through:
+        solid = object_coloured(image, gm | fm, k=ctx.params.colour_clusters, ring_px=ctx.params.surround_px)
+        gm, fm = gm & solid, fm & solid
     areas = {"graspable_area": int(gm.sum()), "functional_area": int(fm.sum())}
     if min(areas.values()) < ctx.params.min_part_area_px:
         return skip("empty_mask", **areas, min_part_area_px=ctx.params.min_part_area_px)
