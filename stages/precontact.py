@@ -65,8 +65,9 @@ PARAMS = {
     "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this
     "plate_min_diff": 18.0,  # Lab distance below which a change is noise
     "plate_min_area_ratio": 0.08,  # a footprint smaller than this share of the box is not the object
-    "plate_min_box_iou": 0.7,
-    "plate_union": True,  # the footprint's box must match the object's box
+    "plate_min_box_iou": 0.7,  # the footprint's box must match the object's box
+    "plate_union": True,  # the footprint-seeded mask united with the box-seeded one (bench, easy: a
+    # footprint missing a cup's body cost 6 points of functional-point accuracy)
 }
 
 

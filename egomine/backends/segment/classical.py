@@ -37,11 +37,13 @@ class ClassicalSegmenter:
     capability = "segment"
 
     # A 1 px margin: detection boxes are tight, and a wider one lets GrabCut take in table (bench).
-    # Two GrabCut iterations: on the bench as accurate as four, at 1.2x the pipeline's speed.
+    # One GrabCut iteration: with the boundary refinement and the see-through step of the segment
+    # stage it meets the bench's accuracy targets at 1.3x the speed of two (easy graspable IoU 0.87
+    # either way; functional 0.87 vs 0.89).
     # Boundary pixels re-decided within 1 px by their colour mix (blur halos; bench: hard graspable
     # IoU 0.64 -> 0.69).
     # Parts of the object GrabCut separates (a joint of table colour) are kept within 4 px.
-    def __init__(self, iters: int = 2, margin_px: int = 1, refine_band_px: int = 1, part_gap_px: int = 4,
+    def __init__(self, iters: int = 1, margin_px: int = 1, refine_band_px: int = 1, part_gap_px: int = 4,
                  refine_threshold: float = 0.6, refine_window_px: int = 9):
         self.iters = int(iters)
         self.margin_px = int(margin_px)
@@ -64,7 +66,9 @@ class ClassicalSegmenter:
 
     def _object(self, box: Box, seeds: np.ndarray, negatives: np.ndarray,
                 prior: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-        # The graspable and functional prompts share box and point set (labels swapped): segment once.
+        # The graspable and functional prompts share box and point set (labels swapped, so in another
+        # order): segment once. Seeds are discs stamped into GrabCut's mask, their order is immaterial.
+        seeds = seeds[np.lexsort(seeds.T[::-1])] if len(seeds) else seeds
         key = (tuple(round(float(v), 3) for v in box), seeds.round(3).tobytes(), negatives.round(3).tobytes(),
                None if prior is None else hash(np.packbits(prior).tobytes()))
         if key not in self._objects:
@@ -127,6 +131,6 @@ class ClassicalSegmenter:
 
 
 @register("segment", "classical", description="GrabCut in the box + geodesic part split (no weights)",
-          version=8)
+          version=9)
 def make_classical_segmenter(weights: str | None, **config: Any) -> ClassicalSegmenter:
     return ClassicalSegmenter(**config)
