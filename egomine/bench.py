@@ -133,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
                                  f"ground-truth part masks)", rows))
         texts.append(f"{g.get('seconds_per_trial', float('nan')):.2f} s per trial; "
                      f"{g.get('proposal_calls_per_second', float('nan')):.1f} proposal calls/s, {g.get('grasps_per_second', float('nan')):.0f} grasps/s\n")
+        texts += _bench_video_grasps(out, args.presets.split(","), args.workers, results)
     if "scale" in parts:
         from egomine.bench_scale import format_scale, run_scale_bench
 
@@ -145,6 +146,24 @@ def main(argv: list[str] | None = None) -> int:
     (res / "bench.json").write_text(json.dumps(results, indent=1, default=str))
     (res / "bench.md").write_text(text)
     return 0
+
+
+def _bench_video_grasps(out: Path, presets: list[str], workers: int, results: dict) -> list[str]:
+    """``grasp_eval`` on each preset's default-config store (mined by the accuracy part), scored
+    against the synthetic truth (egomine.grasp.video_eval)."""
+    from egomine.grasp.video_eval import bench_grasps
+
+    texts = []
+    for preset in presets:
+        root, store = out / f"data-{preset}", out / f"store-{preset}-default"
+        if not (root / "EPIC_100_train.csv").exists():
+            continue  # the accuracy part generates and mines the data
+        r = bench_grasps(bench_manifest(root, preset, CONFIGS["default"], store), workers=workers)
+        results.setdefault("video_grasps", {})[preset] = r
+        texts.append(format_rows(f"### grasp proposals on mined video, preset `{preset}` "
+                                 f"(grasp_eval, pseudo-depth; contacts vs. true parts)", r["rows"]))
+        texts.append(f"{r['seconds_per_item']:.2f} s per item\n")
+    return texts
 
 
 def format_rows(title: str, rows: list[dict]) -> str:
