@@ -13,7 +13,7 @@ from egomine.mining import dets
 from egomine.mining.tooluse import find_use_contact, walk_back
 
 NAME = "tooluse"
-VERSION = 1
+VERSION = 2
 INPUTS = ("detect",)
 BACKENDS = ("segment",)
 PARAMS = {
@@ -42,13 +42,17 @@ def run(ctx) -> Outcome:
     seg.set_image(image)
     tool = seg.predict(box=pre.tool_box)
     target = seg.predict(box=pre.target_box)
-    tool_mask = tool.mask & ~target.mask
-    point, dist = closest_point_to_mask(tool_mask, target.mask, p.erode_px)
+    tool_mask, target_mask = tool.mask & ~target.mask, target.mask
+    if not tool_mask.any() and tool.mask.any():
+        # The target's mask swallowed the whole tool held over it: the tool is in front, so it is
+        # the target that loses the shared pixels.
+        tool_mask, target_mask = tool.mask, target.mask & ~tool.mask
+    point, dist = closest_point_to_mask(tool_mask, target_mask, p.erode_px)
     if point is None:
         return skip("empty_tool_or_target_mask", tool_area=int(tool.mask.sum()), target_area=int(target.mask.sum()))
     data = {"contact_frame": contact.frame, "precontact_frame": pre.frame, "tool_box": pre.tool_box,
             "target_box": pre.target_box, "hand_box": pre.hand_box, "functional_point": point,
             "tool_mask_score": tool.score, "target_mask_score": target.score}
-    return ok(data, {"tool_mask": mask_to_png(tool_mask), "target_mask": mask_to_png(target.mask)},
+    return ok(data, {"tool_mask": mask_to_png(tool_mask), "target_mask": mask_to_png(target_mask)},
               frames_back=contact.frame - pre.frame, point_to_target_px=dist,
-              tool_area=int(tool_mask.sum()), target_area=int(target.mask.sum()))
+              tool_area=int(tool_mask.sum()), target_area=int(target_mask.sum()))

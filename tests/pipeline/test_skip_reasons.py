@@ -151,6 +151,26 @@ def test_tooluse_skips():
     assert out.reason == "empty_tool_or_target_mask" and out.numbers["tool_area"] == 0
 
 
+class SwallowingSegmenter(Segmenter):
+    """The target's mask is its box grown by 30 px: it covers the whole tool held over it."""
+
+    def predict(self, points=None, labels=None, box=None, multimask=True, mask_prior=None):
+        grow = 30 if box is not None and box[0] > 120 else 0
+        return super().predict(box=(box[0] - grow, box[1] - grow, box[2] + grow, box[3] + grow))
+
+
+def test_tooluse_keeps_a_tool_whose_target_mask_swallowed_it():
+    near, target = (125.0, 100.0, 165.0, 120.0), (110.0, 100.0, 150.0, 120.0)
+    meet = {f: FrameDetections(f, (hand(HAND_ON_TOOL, offset=(-30.0, -20.0)),),
+                               (ObjectDetection(TOOL, 0.9), ObjectDetection(near if f < 50 else target, 0.9)))
+            for f in range(1, 80)}
+    out = run("tooluse", item=_use_item(), inputs={"detect": result(det_window(meet))}, dataset=Dataset(Frames(200)),
+              segmenter=SwallowingSegmenter())
+    assert out.status == "ok", out.reason
+    x, y = out.data["functional_point"]
+    assert TOOL[0] <= x <= TOOL[2] and TOOL[1] <= y <= TOOL[3]  # on the tool, not on the target
+
+
 def test_segment_skips_an_empty_part():
     mask = np.zeros((H, W), bool)
     mask[100:121, 100:141] = True
