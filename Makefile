@@ -28,6 +28,7 @@ $(VENV)/.installed: pyproject.toml
 demo: setup
 	$(EGOMINE) synth -m $(manifest)
 	$(EGOMINE) run shard -m $(manifest)
+	$(EGOMINE) run grasp_eval -m $(manifest)
 	$(EGOMINE) report -m $(manifest) -o .egomine/report.html
 	$(EGOMINE) status -m $(manifest)
 
