@@ -101,16 +101,22 @@ def interior(mask: np.ndarray, erode_px: int) -> np.ndarray:
     return m & (dist >= np.minimum(float(erode_px + 1), local_max) - 1e-6)
 
 
-def farthest_mask_point(mask: np.ndarray, from_points: np.ndarray) -> Point:
-    """The mask pixel farthest from the mean of ``from_points`` (the seed's functional-point fallback)."""
+def _mask_and_centre(mask: np.ndarray, from_points: np.ndarray, caller: str) -> tuple[np.ndarray, np.ndarray]:
+    """The checked bool mask and the mean of ``from_points``; ``ValueError`` naming ``caller`` if either is empty."""
     m = as_mask(mask)
     p = _points(from_points, "from_points")
     if not m.any():
-        raise ValueError("farthest_mask_point: the mask is empty")
+        raise ValueError(f"{caller}: the mask is empty")
     if len(p) == 0:
-        raise ValueError("farthest_mask_point: no from_points given")
+        raise ValueError(f"{caller}: no from_points given")
+    return m, p.mean(axis=0)
+
+
+def farthest_mask_point(mask: np.ndarray, from_points: np.ndarray) -> Point:
+    """The mask pixel farthest from the mean of ``from_points`` (the seed's functional-point fallback)."""
+    m, centre = _mask_and_centre(mask, from_points, "farthest_mask_point")
     pix = _mask_pixels(m)
-    i = int(np.argmax(np.sum((pix - p.mean(axis=0)) ** 2, axis=1)))
+    i = int(np.argmax(np.sum((pix - centre) ** 2, axis=1)))
     return (float(pix[i, 0]), float(pix[i, 1]))
 
 
@@ -119,14 +125,9 @@ def far_end_point(mask: np.ndarray, from_points: np.ndarray, far_frac: float = 0
     in the far ``far_frac`` of its distance range from the mean of ``from_points``: the middle of the
     far end (a spoon's bowl, a fork's head) rather than its extreme pixel, which sits on the outline
     and often in a gap."""
-    m = as_mask(mask)
-    p = _points(from_points, "from_points")
-    if not m.any():
-        raise ValueError("far_end_point: the mask is empty")
-    if len(p) == 0:
-        raise ValueError("far_end_point: no from_points given")
+    m, centre = _mask_and_centre(mask, from_points, "far_end_point")
     pix = _mask_pixels(m)
-    d = np.hypot(*(pix - p.mean(axis=0)).T)
+    d = np.hypot(*(pix - centre).T)
     dist = cv2.distanceTransform(np.pad(m, 1).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
     inner = dist[pix[:, 1].astype(int), pix[:, 0].astype(int)]
     score = np.where(d >= (1.0 - far_frac) * d.max(), inner + 1e-3 * d, -1.0)  # ties: the farther
