@@ -154,6 +154,8 @@ def run_dataset_stage(run: RunContext, spec: StageSpec, force: bool = False) -> 
         dataset_fingerprint(run).items())).encode())})
     key = _key(material)
     rec = None if force else run.store.read_record(spec.name, key)
+    if rec is not None and rec.status == "failed":
+        rec = None  # a failure (an exception) is retried by the next run; skips are data and stay
     if rec is not None:
         run.store.point_latest(spec.name, DATASET_ITEM, key)
         return rec, True
@@ -161,6 +163,16 @@ def run_dataset_stage(run: RunContext, spec: StageSpec, force: bool = False) -> 
     t0 = time.perf_counter()
     out, message = _execute(run, ctx)
     return _commit(run, spec, DATASET_ITEM, key, material, out, message, time.perf_counter() - t0), False
+
+
+def _retry(rec: ResultRecord, spec: StageSpec, results: dict[str, StageResult]) -> bool:
+    """Whether a stored record is recomputed rather than reused: failures (exceptions: a bug since
+    fixed, a file since restored, memory) are retried by every run, and so is an ``upstream_not_ok``
+    skip whose inputs are all ok now (its upstream was retried). Skips for reasons of the data stay."""
+    if rec.status == "failed":
+        return True
+    return rec.reason == "upstream_not_ok" and all(
+        results[i].ok for i in spec.inputs if i not in spec.optional and i in results)
 
 
 def items_from(run: RunContext, rec: ResultRecord) -> list[Item]:
@@ -192,6 +204,8 @@ def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
         material = key_material(run, spec, item.id, item_upstream(run, spec, item, keys))
         key = keys[name] = _key(material)
         rec = None if name in force else run.store.read_record(name, key)
+        if rec is not None and _retry(rec, spec, results):
+            rec = None
         cached = rec is not None
         if cached:
             run.store.point_latest(name, item.id, key)

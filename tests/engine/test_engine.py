@@ -111,6 +111,21 @@ def test_failures_and_skips_are_data_and_block_downstream(tmp_path):
         run(manifest(tmp_path / "ff", {"double": {"fail_value": 2}}), fail_fast=True)
 
 
+def test_failures_are_retried_by_the_next_run_and_skips_are_not(tmp_path):
+    m = manifest(tmp_path, {"double": {"skip_value": 1}})
+    toy_stages.BROKEN.add("it2")
+    try:
+        s = run(m)
+    finally:
+        toy_stages.BROKEN.clear()
+    assert s.stages["double"].failed == 1 and s.stages["total"].reasons == {"upstream_not_ok": 2}
+    s = run(m)  # the cause is gone: the failed item and what it blocked run again, nothing else
+    assert sorted(toy_stages.CALLS) == [("double", "it2"), ("total", "it2")]
+    assert s.stages["double"].failed == 0 and s.stages["total"].ok == 3
+    assert s.stages["total"].reasons == {"upstream_not_ok": 1}  # it1's skip is data: kept
+    assert run(m).executed == 0
+
+
 def test_records_name_objects_that_exist_and_objects_are_content_addressed(tmp_path):
     m = manifest(tmp_path)
     run(m)

@@ -1,5 +1,5 @@
 from egomine.engine.outcome import ok, skip
-from tests.engine.toy_stages import CALLS
+from tests.engine.toy_stages import BROKEN, CALLS
 
 NAME = "double"
 VERSION = 1
@@ -10,7 +10,7 @@ PARAMS = {"factor": 2, "skip_value": -1, "fail_value": -1}
 def run(ctx):
     CALLS.append((NAME, ctx.item.id))
     v = ctx.item.data["value"]
-    if v == ctx.params.fail_value:
+    if v == ctx.params.fail_value or ctx.item.id in BROKEN:
         raise RuntimeError("boom")
     if v == ctx.params.skip_value:
         return skip("value_rejected", value=v)
