@@ -7,17 +7,19 @@ import numpy as np
 
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
-from egomine.geometry.sampling import farthest_mask_point, snap_into_mask
+from egomine.geometry.sampling import far_end_point, farthest_mask_point, snap_into_mask
+from egomine.geometry.segmentation import object_coloured
 
 NAME = "correspond"
-VERSION = 5
+VERSION = 6
 INPUTS = ("functional", "precontact")
 BACKENDS = ("correspond",)
 PARAMS = {
     "snap_erode_px": 2,
     "inset_frac": 0.1,  # a matched point moves this fraction of the way toward the mean grasp point
     "min_separation_frac": 0.5,  # a match nearer the grasp points than this share of the farthest
-    # object point's distance is replaced by that farthest point
+    # object point's distance is replaced by the far-end point
+    "far_frac": 0.3,  # the far end, as in the functional stage
 }
 
 
@@ -40,12 +42,15 @@ def run(ctx) -> Outcome:
         centre = grasp.mean(0)
         ratio = float(np.linalg.norm(np.asarray(point) - centre) / max(1e-6, np.linalg.norm(far - centre)))
         if ratio < ctx.params.min_separation_frac:
-            point, method, score = tuple(far), f"farthest_guard({method})", min(score, 0.5)
+            # The same far-end point as the functional stage's fallback (the middle of the far end).
+            image = ctx.dataset.frames(ctx.item.data["video_id"]).read(pre.data["precontact_frame"])
+            far_end = far_end_point(object_coloured(image, mask), grasp, ctx.params.far_frac)
+            point, method, score = far_end, f"farthest_guard({method})", min(score, 0.5)
     # A matched point is the functional part's extreme pixel (nearest the target); a prompt there sits
     # on the outline, often in a gap (between tines). A little way back toward the grasp points it
-    # lies on the part itself. The far-end point of the take frame is already inside.
+    # lies on the part itself. A far-end point (take frame, or the guard's) is already inside.
     inset = np.asarray(point, np.float64)
-    if len(grasp) and method != "same_frame":
+    if len(grasp) and method != "same_frame" and not method.startswith("farthest_guard"):
         inset = inset + ctx.params.inset_frac * (grasp.mean(0) - inset)
     snapped, moved = snap_into_mask(inset[None], mask, ctx.params.snap_erode_px)
     dist = float(np.min(np.hypot(*(grasp - snapped[0]).T))) if len(grasp) else float("nan")
