@@ -22,6 +22,25 @@ class SegmentResult:
     extra: dict = field(default_factory=dict)
 
 
+def check_prompt(points: np.ndarray | None, labels: np.ndarray | None, box: Box | None,
+                 where: str = "prompt") -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """A segmenter prompt as ``(points (N, 2) float, labels (N,) int, box (4,) float or None)``:
+    labels default to positive; ``ValueError`` naming ``where`` for a mismatch, a label other than
+    0/1, no point and no box, or non-finite values."""
+    pts = np.zeros((0, 2)) if points is None else np.asarray(points, np.float64).reshape(-1, 2)
+    lab = np.ones(len(pts), np.int64) if labels is None else np.asarray(labels, np.int64).reshape(-1)
+    b = None if box is None else np.asarray(box, np.float64).reshape(4)
+    if len(lab) != len(pts):
+        raise ValueError(f"{where}: {len(pts)} points but {len(lab)} labels")
+    if not np.isin(lab, (0, 1)).all():
+        raise ValueError(f"{where}: labels must be 1 (positive) or 0 (negative), got {lab.tolist()}")
+    if len(pts) == 0 and b is None:
+        raise ValueError(f"{where}: give at least one point or a box")
+    if not np.isfinite(pts).all() or (b is not None and not np.isfinite(b).all()):
+        raise ValueError(f"{where}: points and box must be finite")
+    return pts, lab, b
+
+
 @runtime_checkable
 class Segmenter(Protocol):
     """Embed a frame once with :meth:`set_image`, then prompt it many times."""

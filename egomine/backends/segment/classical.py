@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from egomine.backends.base import SegmentResult
+from egomine.backends.base import SegmentResult, check_prompt
 from egomine.backends.registry import register
 from egomine.geometry.segmentation import mask_score, segment_in_box, split_parts
 from egomine.types import Box
@@ -96,12 +96,7 @@ class ClassicalSegmenter:
     ) -> SegmentResult:
         if self.image is None:
             raise RuntimeError("call set_image before predict")
-        pts = np.zeros((0, 2)) if points is None else np.asarray(points, np.float64).reshape(-1, 2)
-        lab = np.ones(len(pts), int) if labels is None else np.asarray(labels).reshape(-1).astype(int)
-        if len(lab) != len(pts):
-            raise ValueError(f"{len(pts)} points but {len(lab)} labels")
-        if box is None and len(pts) == 0:
-            raise ValueError("predict needs a box, points, or both")
+        pts, lab, _ = check_prompt(points, labels, box, "predict")
         pos, neg = pts[lab == 1], pts[lab == 0]
         # A prior object mask (e.g. the footprint of egomine.mining.plate) initialises GrabCut's
         # foreground: the colour model then cleans what the prior got wrong.

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from egomine.backends.base import SegmentResult
+from egomine.backends.base import SegmentResult, check_prompt
 from egomine.backends.hf_common import (
     IMAGENET_MEAN,
     IMAGENET_STD,
@@ -115,7 +115,8 @@ class SamSegmenter:
 
     def predict_batch(self, prompts: Sequence[Prompt], multimask: bool = True) -> list[SegmentResult]:
         """:meth:`predict` for many prompts on the cached embedding; prompts of one shape share a pass."""
-        norm = [self._check_prompt(i, p) for i, p in enumerate(prompts)]
+        norm = [check_prompt(p.get("points"), p.get("labels"), p.get("box"), f"prompt {i}")
+                for i, p in enumerate(prompts)]
         groups: dict[tuple[int, bool], list[int]] = {}
         for i, (pts, _, box) in enumerate(norm):
             groups.setdefault((len(pts), box is not None), []).append(i)
@@ -128,22 +129,6 @@ class SamSegmenter:
     def _need_image(self) -> None:
         if self._emb is None:
             raise RuntimeError("SamSegmenter: call set_image(image) before predicting")
-
-    def _check_prompt(self, i: int, p: Prompt) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        pts = p.get("points")
-        pts = np.zeros((0, 2)) if pts is None else np.asarray(pts, np.float64).reshape(-1, 2)
-        lab = p.get("labels")
-        lab = np.ones(len(pts), np.int64) if lab is None else np.asarray(lab, np.int64).reshape(-1)
-        box = None if p.get("box") is None else np.asarray(p["box"], np.float64).reshape(4)
-        if len(lab) != len(pts):
-            raise ValueError(f"prompt {i}: {len(pts)} points but {len(lab)} labels")
-        if not np.isin(lab, (0, 1)).all():
-            raise ValueError(f"prompt {i}: labels must be 1 (positive) or 0 (negative), got {lab.tolist()}")
-        if len(pts) == 0 and box is None:
-            raise ValueError(f"prompt {i}: give at least one point or a box")
-        if not np.isfinite(pts).all() or (box is not None and not np.isfinite(box).all()):
-            raise ValueError(f"prompt {i}: points and box must be finite")
-        return pts, lab, box
 
     def _decode(self, group: list[tuple], multimask: bool) -> list[SegmentResult]:
         import torch
