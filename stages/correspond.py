@@ -8,10 +8,9 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.geometry.sampling import far_end_point, farthest_mask_point, snap_into_mask
-from egomine.geometry.segmentation import object_coloured
 
 NAME = "correspond"
-VERSION = 6
+VERSION = 7
 INPUTS = ("functional", "precontact")
 BACKENDS = ("correspond",)
 PARAMS = {
@@ -43,8 +42,7 @@ def run(ctx) -> Outcome:
         ratio = float(np.linalg.norm(np.asarray(point) - centre) / max(1e-6, np.linalg.norm(far - centre)))
         if ratio < ctx.params.min_separation_frac:
             # The same far-end point as the functional stage's fallback (the middle of the far end).
-            image = ctx.dataset.frames(ctx.item.data["video_id"]).read(pre.data["precontact_frame"])
-            far_end = far_end_point(object_coloured(image, mask), grasp, ctx.params.far_frac)
+            far_end = far_end_point(png_to_mask(pre.blob("object_solid")), grasp, ctx.params.far_frac)
             point, method, score = far_end, f"farthest_guard({method})", min(score, 0.5)
     # A matched point is the functional part's extreme pixel (nearest the target); a prompt there sits
     # on the outline, often in a gap (between tines). A little way back toward the grasp points it

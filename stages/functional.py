@@ -2,7 +2,7 @@
 the object from the grasp points (the seed's farthest sampling). Records which path.
 
 The far-end point is the middle of the object's far end (egomine.geometry.sampling.far_end_point,
-on the object's own colours: egomine.geometry.segmentation.object_coloured), not its extreme
+on the object's own colours, precontact's ``object_solid``), not its extreme
 pixel: the extreme sits on the outline, and for a fork between tines (bench, easy: 65 % of far-end
 points inside the functional part at the extreme, 87 % at the middle).
 """
@@ -14,10 +14,9 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.geometry.sampling import far_end_point
-from egomine.geometry.segmentation import object_coloured
 
 NAME = "functional"
-VERSION = 2
+VERSION = 3
 INPUTS = ("tooluse", "precontact")
 OPTIONAL_INPUTS = ("tooluse",)
 PARAMS = {
@@ -30,8 +29,7 @@ def run(ctx) -> Outcome:
     if use.ok:
         return ok({"path": "tooluse", "frame": use.data["precontact_frame"], "window": "use",
                    "point": use.data["functional_point"], "box": use.data["tool_box"]})
-    image = ctx.dataset.frames(ctx.item.data["video_id"]).read(pre.data["precontact_frame"])
-    solid = object_coloured(image, png_to_mask(pre.blob("object_mask")))
+    solid = png_to_mask(pre.blob("object_solid"))  # the object on its own colours (precontact)
     point = far_end_point(solid, np.asarray(pre.data["grasp_points"], np.float64), ctx.params.far_frac)
     return ok({"path": "farthest", "frame": pre.data["precontact_frame"], "window": "take", "point": point,
                "box": pre.data["object_box"], "tooluse_reason": use.record.reason},

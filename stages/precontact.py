@@ -36,7 +36,7 @@ from egomine.mining.precontact import (
 from egomine.types import box_iou
 
 NAME = "precontact"
-VERSION = 11
+VERSION = 12
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -151,8 +151,10 @@ def run(ctx) -> Outcome:
     obj_mask, obj_score, source, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
-    # Into the object's own colours: not onto table seen through a ring handle the mask filled.
-    snapped, moved = snap_into_mask(grasp, object_coloured(img_p, obj_mask), p.snap_erode_px)
+    # Into the object's own colours: not onto table seen through a ring handle the mask filled. Kept
+    # as a blob: the far-end functional point (functional, correspond) is chosen on it too.
+    solid = object_coloured(img_p, obj_mask)
+    snapped, moved = snap_into_mask(grasp, solid, p.snap_erode_px)
     data = {
         "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": est.H, "object_box": box_p,
         "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,
@@ -166,4 +168,4 @@ def run(ctx) -> Outcome:
                    points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
                    annotated_candidates=sum(c[0] in annotated for c in cands), annotated_precontact=int(f in annotated),
                    **{f"rejected_{k}": v for k, v in rejected.items()})
-    return ok(data, {"object_mask": mask_to_png(obj_mask)}, **numbers)
+    return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(solid)}, **numbers)

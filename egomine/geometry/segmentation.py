@@ -86,7 +86,6 @@ def _grabcut(
     margin_px: int,
     prior: np.ndarray | None = None,
     part_gap_px: int = 0,
-    upscale_to: int = _UPSCALE_TO,
 ) -> np.ndarray:
     """GrabCut on a crop: outside the grown box sure background, inside probable foreground (or, with a
     bool ``prior`` of the frame, probable fg/bg by the prior), seeds as sure fg/bg discs."""
@@ -100,7 +99,7 @@ def _grabcut(
     # Small crops are upsampled: GrabCut's smoothness term erases structures a few pixels wide
     # (thin handles at 456x256), and at 2-3x they survive.
     side = max(cx2 - cx1, cy2 - cy1)
-    s = min(_MAX_SIDE / side, max(1.0, min(_MAX_UPSCALE, upscale_to / side)))
+    s = min(_MAX_SIDE / side, max(1.0, min(_MAX_UPSCALE, _UPSCALE_TO / side)))
     crop = image[cy1:cy2, cx1:cx2]
     cw, ch = max(4, round((cx2 - cx1) * s)), max(4, round((cy2 - cy1) * s))
     small = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR) if s != 1 else crop.copy()
@@ -224,7 +223,6 @@ def segment_in_box(
     iters: int = 4,
     margin_px: int = 4,
     prior: np.ndarray | None = None,
-    refine_band_px: int = 0,
     part_gap_px: int = 0,
     refine: dict | None = None,
 ) -> tuple[np.ndarray, float]:
@@ -232,13 +230,13 @@ def segment_in_box(
     negatives as sure background discs, and inside the box ``prior`` (bool, frame-sized) as probable
     foreground, the rest probable background; its largest component (and parts of at least 15 % of
     its area within ``part_gap_px`` of it, 0: none), with the boundary re-decided
-    within ``refine_band_px`` (``refine_boundary`` with the keywords ``refine``, 0: off), and the
+    by ``refine_boundary`` with the keywords ``refine`` (None: as GrabCut left it), and the
     heuristic score."""
     image = _check_image(image)
     mask = _grabcut(image, box, _pts(positives), _pts(negatives), iters, margin_px, prior=prior,
                     part_gap_px=part_gap_px)
-    if refine_band_px > 0 and mask.any():
-        mask = refine_boundary(image, mask, band_px=refine_band_px, **(refine or {}))
+    if refine is not None and mask.any():
+        mask = refine_boundary(image, mask, **refine)
     return mask, mask_score(image, mask)
 
 
@@ -256,9 +254,7 @@ def segment_hand(image: np.ndarray, box: Box) -> tuple[np.ndarray, float]:
     skin = _skin_prior(image)
     inside = box_mask(image.shape, box)
     use_prior = inside.any() and skin[inside].mean() >= 0.15
-    # Hands are blobs, not thin parts: half the upsampling of objects, a quarter of GrabCut's work.
-    mask = _grabcut(image, box, _pts(None), _pts(None), 4, 0, prior=skin if use_prior else None,
-                    upscale_to=_UPSCALE_TO // 2)
+    mask = _grabcut(image, box, _pts(None), _pts(None), 4, 0, prior=skin if use_prior else None)
     return mask, mask_score(image, mask)
 
 

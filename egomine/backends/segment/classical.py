@@ -47,9 +47,9 @@ class ClassicalSegmenter:
                  refine_threshold: float = 0.6, refine_window_px: int = 9):
         self.iters = int(iters)
         self.margin_px = int(margin_px)
-        self.refine_band_px = int(refine_band_px)
         self.part_gap_px = int(part_gap_px)
-        self.refine = {"threshold": float(refine_threshold), "window_px": int(refine_window_px)}
+        self.refine = ({"band_px": int(refine_band_px), "threshold": float(refine_threshold),
+                        "window_px": int(refine_window_px)} if refine_band_px > 0 else None)
         self.image: np.ndarray | None = None
         self._objects: dict[tuple, tuple[np.ndarray, float]] = {}
 
@@ -80,7 +80,6 @@ class ClassicalSegmenter:
                 iters=self.iters,
                 margin_px=self.margin_px,
                 prior=prior,
-                refine_band_px=self.refine_band_px,
                 part_gap_px=self.part_gap_px,
                 refine=self.refine,
             )
