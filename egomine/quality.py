@@ -16,6 +16,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+# Default of --min-quality for export, ShardDataset and train: samples whose meta["quality"] is below
+# it are dropped. 0.0 keeps everything until the lead calibrates the score and sets it here.
+DEFAULT_MIN_QUALITY = 0.0
 NEUTRAL = 0.75  # a check that could not be made neither rewards nor condemns
 FLOOR = 0.02  # so a single zero factor does not erase how good everything else is
 WEIGHTS = {"stored_transfer": 2.0, "photometric_agreement": 2.0, "prompts_in_masks": 2.0,
