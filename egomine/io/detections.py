@@ -137,10 +137,14 @@ def read_detections_jsonl(
     sx, sy = (1.0, 1.0) if target_size is None else (target_size[0] / width, target_size[1] / height)
     out: dict[int, FrameDetections] = {}
     try:
-        lines = Path(path).read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(path, f"cannot read detections: {e}") from e
-    for line_no, text in enumerate(lines, start=1):
+        lines = Path(path).read_bytes().splitlines()
+    except OSError as e:
+        raise InputError(path, f"cannot read detections: {e.strerror or e}") from e
+    for line_no, raw in enumerate(lines, start=1):
+        try:
+            text = raw.decode("utf-8-sig" if line_no == 1 else "utf-8")
+        except UnicodeDecodeError as e:
+            raise InputError(path, f"bytes that are not UTF-8 text ({raw[e.start:e.start + 4]!r})", line_no) from e
         if not text.strip():
             continue
         try:

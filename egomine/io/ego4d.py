@@ -47,9 +47,13 @@ _HAND_SIDES = {"left_hand": HandSide.LEFT, "right_hand": HandSide.RIGHT}
 
 def _load_json(path: Path) -> object:
     try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(path, f"cannot read: {e}") from e
+        data = Path(path).read_bytes()
+        return json.loads(data.decode("utf-8-sig"))
+    except OSError as e:
+        raise InputError(path, f"cannot read: {e.strerror or e}") from e
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise InputError(path, f"bytes that are not UTF-8 text ({data[e.start:e.start + 4]!r})", line) from e
     except json.JSONDecodeError as e:
         raise InputError(path, f"invalid JSON: {e.msg}", e.lineno) from e
 

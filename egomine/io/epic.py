@@ -108,20 +108,37 @@ class NarrationTable:
         return out
 
 
-def _records(path: Path) -> Iterator[tuple[int, list[str]]]:
-    """(first line number, fields) for each CSV record; InputError if the file is unreadable."""
+def _records(path: Path, per_row_text: bool = False) -> Iterator[tuple[int, list[str]]]:
+    """(first line number, fields) for each CSV record; InputError if the file is unreadable.
+
+    Bytes that are not UTF-8 are an InputError at their line, or, with ``per_row_text``, left in
+    the fields as surrogates for the caller to report per row (:func:`bad_text`)."""
     try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(path, f"cannot read: {e}") from e
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise InputError(path, f"cannot read: {e.strerror or e}") from e
+    text = data.decode("utf-8-sig", errors="surrogateescape")
     reader = csv.reader(io.StringIO(text, newline=""))
     start = 1
     try:
         for fields in reader:
+            if not per_row_text and (bad := bad_text(fields)):
+                raise InputError(path, bad, line=start)
             yield start, fields
             start = reader.line_num + 1
     except csv.Error as e:
         raise InputError(path, f"malformed CSV: {e}", line=reader.line_num) from e
+
+
+def bad_text(fields: list[str]) -> str | None:
+    """A message when a record holds bytes that are not UTF-8 (read as surrogates), else None."""
+    for f in fields:
+        try:
+            f.encode("utf-8")
+        except UnicodeEncodeError as e:
+            raw = f.encode("utf-8", errors="surrogateescape")[e.start:e.start + 4]
+            return f"bytes that are not UTF-8 text ({raw!r}); save the file as UTF-8"
+    return None
 
 
 def _literal_list(text: str, kind: type) -> tuple:
@@ -165,10 +182,12 @@ def read_narrations(path: Path) -> NarrationTable:
     Malformed rows become problems with their line number and are skipped; rows with an empty
     narration_timestamp are reported and kept (their start/stop frames are all egomine uses).
     """
-    records = _records(path)
+    records = _records(path, per_row_text=True)
     first = next(records, None)
     if first is None:
         raise InputError(path, "empty file, expected an EPIC-KITCHENS narration CSV header", line=1)
+    if bad := bad_text(first[1]):
+        raise InputError(path, bad, line=1)
     header = tuple(first[1])
     if header not in (NARRATION_COLUMNS, TEST_COLUMNS):
         raise InputError(path, f"not an EPIC-KITCHENS narration CSV: header {','.join(header)!r}", line=1)
@@ -176,6 +195,9 @@ def read_narrations(path: Path) -> NarrationTable:
     table = NarrationTable()
     for line, fields in records:
         if not fields:
+            continue
+        if bad := bad_text(fields):
+            table.problems.append(InputProblem(str(path), line, bad))
             continue
         if len(fields) != len(header):
             table.problems.append(

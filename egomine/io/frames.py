@@ -48,17 +48,79 @@ class FrameSource(Protocol):
     def close(self) -> None: ...
 
 
+_MARKER = re.compile(rb"\xff+([^\x00\xff])")  # a marker inside entropy-coded data (0xFF00 is a stuffed byte)
+# Markers that may sit between the scans of a progressive / multi-scan JPEG (each with a length).
+_BETWEEN_SCANS = {0xC4, 0xCC, 0xDA, 0xDB, 0xDC, 0xDD, 0xFE, *range(0xE0, 0xF0)}
+_FRAME_HEADERS = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
+
+
+def jpeg_problem(data: bytes) -> str | None:
+    """Why ``data`` is not a complete JPEG (None when its structure is sound).
+
+    libjpeg decodes a file garbled after its header with only a printed warning, filling what it
+    could not read with grey; this walks the markers instead: the header segments up to the first
+    scan, then each scan's entropy-coded data, which may hold only stuffed bytes (0xFF00) and restart
+    markers in sequence, up to the next scan or the end-of-image marker. Random bytes put a stray
+    marker in the data within a few hundred bytes; a cut file has no end-of-image marker.
+    """
+    n = len(data)
+    if n < 4 or data[:2] != b"\xff\xd8":
+        return "not a JPEG (no start-of-image marker)"
+    pos, seen_frame, first = 2, False, True
+    while True:
+        # Marker segments (the header, or tables between scans) up to a start-of-scan.
+        while True:
+            if pos + 2 > n or data[pos] != 0xFF:
+                return f"broken marker structure at byte {pos}"
+            while pos < n and data[pos] == 0xFF:
+                pos += 1
+            code = data[pos] if pos < n else -1
+            if code == 0xD9 and not first:
+                return None
+            if pos + 3 > n:
+                return f"broken marker structure at byte {pos - 1}"
+            if not first and code not in _BETWEEN_SCANS:
+                return f"corrupt image data (stray marker 0xFF{code:02X} at byte {pos - 1})"
+            length = int.from_bytes(data[pos + 1:pos + 3], "big")
+            if code < 0 or length < 2 or pos + 1 + length > n:
+                return f"segment 0xFF{code:02X} at byte {pos - 1} runs past the end"
+            if code == 0xDA and (length < 8 or length != 6 + 2 * data[pos + 3]):
+                return f"broken scan header at byte {pos - 1}"
+            seen_frame |= code in _FRAME_HEADERS
+            pos += 1 + length
+            if code == 0xDA:
+                break
+            if code == 0xD9:
+                return "no image data before the end-of-image marker"
+        if not seen_frame:
+            return "no frame header before the image data"
+        first, rst = False, 0
+        while True:  # the scan's entropy-coded data: stuffed bytes and restart markers in sequence
+            m = _MARKER.search(data, pos)
+            if m is None:
+                return "image data cut short (no end-of-image marker)"
+            code = m[1][0]
+            if not 0xD0 <= code <= 0xD7:
+                break
+            if code != 0xD0 + rst:
+                return f"restart marker out of sequence at byte {m.start()}"
+            rst, pos = (rst + 1) % 8, m.end()
+        pos = m.end() - 2  # the marker that ends the scan, its 0xFF included
+
+
 def _decode_jpeg(data: bytes, where: str) -> np.ndarray:
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if data else None
+    problem = jpeg_problem(data) if data else "empty file"
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if problem is None else None
     if img is None:
-        raise InputError(where, "corrupt or empty JPEG")
+        raise InputError(where, f"corrupt JPEG: {problem or 'not decodable'}")
     return img
 
 
 class _JpegSource:
-    """Shared logic of numbered-JPEG sources; subclasses provide ``_bytes(frame)``."""
+    """Shared logic of numbered-JPEG sources; subclasses provide ``_bytes(frame)`` and ``_present``."""
 
     _count: int
+    _present: frozenset[int] = frozenset()
     _size: tuple[int, int] | None = None
 
     @property
@@ -66,20 +128,49 @@ class _JpegSource:
         return self._count
 
     @property
+    def frames_present(self) -> frozenset[int]:
+        """The frame numbers that have a file (a partial extraction need not start at frame 1)."""
+        return self._present
+
+    @property
     def size(self) -> tuple[int, int]:
+        """(width, height) of the lowest-numbered frame that decodes (a few are tried)."""
         if self._size is None:
-            h, w = self.read(1).shape[:2]
-            self._size = (w, h)
+            first: InputError | None = None
+            for k in sorted(self._present)[:5]:
+                try:
+                    h, w = self._read_any(k).shape[:2]
+                except InputError as e:
+                    first = first or e
+                    continue
+                self._size = (w, h)
+                break
+            else:
+                raise first or InputError(self._where(), "no frames to take the frame size from")
         return self._size
 
-    def read(self, frame: int) -> np.ndarray:
+    def _where(self) -> str:
+        raise NotImplementedError
+
+    def _read_any(self, frame: int) -> np.ndarray:
         data, where = self._bytes(frame)
         return _decode_jpeg(data, where)
+
+    def read(self, frame: int) -> np.ndarray:
+        img = self._read_any(frame)
+        w, h = self.size
+        if img.shape[:2] != (h, w):
+            raise InputError(self._bytes_where(frame),
+                             f"frame {frame} is {img.shape[1]}x{img.shape[0]}, the video's frames are {w}x{h}")
+        return img
 
     def read_many(self, frames: Sequence[int]) -> dict[int, np.ndarray]:
         return {k: self.read(k) for k in sorted(set(frames))}
 
     def _bytes(self, frame: int) -> tuple[bytes, str]:
+        raise NotImplementedError
+
+    def _bytes_where(self, frame: int) -> str:
         raise NotImplementedError
 
     def close(self) -> None:
@@ -93,9 +184,16 @@ class RgbFramesFolder(_JpegSource):
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise InputError(self.folder, "frames folder does not exist")
+        self._present = frozenset(
+            int(m[1]) for e in os.scandir(self.folder) if (m := _JPEG_NAME.fullmatch(e.name)))
         # The highest frame number, not the number of files: a missing frame must not shorten the video.
-        self._count = max((int(m[1]) for e in os.scandir(self.folder) if (m := _JPEG_NAME.fullmatch(e.name))),
-                          default=0)
+        self._count = max(self._present, default=0)
+
+    def _where(self) -> str:
+        return str(self.folder)
+
+    def _bytes_where(self, frame: int) -> str:
+        return str(self.folder / f"frame_{frame:010d}.jpg")
 
     def _bytes(self, frame: int) -> tuple[bytes, str]:
         path = self.folder / f"frame_{frame:010d}.jpg"
@@ -119,10 +217,17 @@ class RgbFramesTar(_JpegSource):
             }
         except (OSError, tarfile.TarError) as e:
             raise InputError(self.path, f"not a readable uncompressed tar of frames: {e}") from e
+        self._present = frozenset(self._index)
         self._count = max(self._index, default=0)  # a missing frame must not shorten the video
 
+    def _where(self) -> str:
+        return str(self.path)
+
+    def _bytes_where(self, frame: int) -> str:
+        return f"{self.path}[frame_{frame:010d}.jpg]"
+
     def _bytes(self, frame: int) -> tuple[bytes, str]:
-        where = f"{self.path}[frame_{frame:010d}.jpg]"
+        where = self._bytes_where(frame)
         info = self._index.get(frame)
         if info is None:
             raise InputError(where, f"frame {frame} not in tar")

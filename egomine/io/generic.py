@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from egomine.errors import EgomineError, InputError
-from egomine.io.epic import NarrationTable, _csv_bytes, _records
+from egomine.io.epic import NarrationTable, _csv_bytes, _records, bad_text
 from egomine.io.paths import atomic_write, validate_id
 from egomine.io.problems import InputProblem
 from egomine.types import Narration
@@ -48,8 +48,10 @@ def read_generic_narrations(path: Path, frame_rate: Callable[[str, str], float])
     """Read a simple narrations CSV; ``frame_rate(video_id, participant_id)`` gives each video's F.
 
     Malformed rows (and rows of a video whose rate cannot be found) become problems with their line."""
-    records = _records(path)
+    records = _records(path, per_row_text=True)
     first = next(records, None)
+    if first is not None and (bad := bad_text(first[1])):
+        raise InputError(path, bad, line=1)
     if first is None or not is_generic_header(first[1]):
         raise InputError(path, f"expected a header with columns {','.join(GENERIC_COLUMNS)}", line=1)
     header = tuple(f.strip() for f in first[1])
@@ -61,6 +63,9 @@ def read_generic_narrations(path: Path, frame_rate: Callable[[str, str], float])
     table = NarrationTable()
     for row_no, (line, fields) in enumerate(records, start=1):
         if not fields:
+            continue
+        if bad := bad_text(fields):
+            table.problems.append(InputProblem(str(path), line, bad))
             continue
         if len(fields) != len(header):
             table.problems.append(InputProblem(str(path), line, f"expected {len(header)} columns, got {len(fields)}"))

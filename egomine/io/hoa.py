@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import io
 import logging
+import math
 import pickle
 from functools import cache
 from pathlib import Path
@@ -142,6 +143,18 @@ def decode_frame(
 
     def box(b) -> tuple[float, float, float, float]:
         return (b.left * width, b.top * height, b.right * width, b.bottom * height)
+
+    where = f"item {index} (frame {index + 1})" if index is not None else "detections"
+    video = f" of video {msg.video_id or Path(path).stem}" if str(path) != "<bytes>" or msg.video_id else ""
+    for kind, group in (("hand", msg.hands), ("object", msg.objects)):
+        for j, d in enumerate(group):
+            b = d.bbox
+            values = [b.left, b.top, b.right, b.bottom, d.score]
+            if kind == "hand":
+                values += [d.object_offset.x, d.object_offset.y]
+            if not all(math.isfinite(v) for v in values):
+                raise InputError(path, f"{where}{video}: {kind} {j} has a non-finite coordinate or score "
+                                 f"(box {b.left}, {b.top}, {b.right}, {b.bottom}, score {d.score})")
 
     try:
         hands = tuple(

@@ -17,15 +17,23 @@ def validate_id(value: str, what: str) -> str:
 
 
 def safe_join(root: Path, *parts: str) -> Path:
-    """Join ``parts`` under ``root`` and refuse any result (after resolving symlinks) outside ``root``."""
+    """Join ``parts`` under ``root``, refusing absolute parts and ``..`` components.
+
+    The check is on the names, not on where symlinks lead: a participant folder, an annotation
+    CSV or a frames folder the user linked in from another disk is followed (their layout, their
+    links), while a ``../`` in a name read from a file or manifest can never climb out of ``root``.
+    The result is ``root`` (made absolute, its own links resolved) joined with the parts as given.
+    """
     base = Path(root).resolve()
+    names: list[str] = []
     for part in parts:
-        if Path(part).is_absolute():
-            raise ValueError(f"absolute path part {part!r} refused under {base}")
-    target = base.joinpath(*parts).resolve()
-    if target != base and base not in target.parents:
-        raise ValueError(f"path {'/'.join(parts)!r} escapes {base}")
-    return target
+        text = str(part)
+        if Path(text).is_absolute():
+            raise ValueError(f"absolute path part {text!r} refused under {base}")
+        if ".." in re.split(r"[\\/]", text):
+            raise ValueError(f"path {'/'.join(map(str, parts))!r} escapes {base} ('..' refused)")
+        names.extend(n for n in text.split("/") if n not in ("", "."))
+    return base.joinpath(*names)
 
 
 def atomic_write(path: Path, data: bytes) -> None:

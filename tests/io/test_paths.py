@@ -20,19 +20,24 @@ def test_validate_id_refuses_unsafe_ids_naming_what(bad):
 
 def test_safe_join_stays_under_root(tmp_path):
     assert safe_join(tmp_path, "P01", "rgb_frames") == (tmp_path / "P01" / "rgb_frames").resolve()
-    for parts in (("..", "x"), ("P01", "../../x"), ("/etc/passwd",)):
-        with pytest.raises(ValueError):
+    assert safe_join(tmp_path, "", "rgb_frames/x.tar") == (tmp_path / "rgb_frames" / "x.tar").resolve()
+    for parts in (("..", "x"), ("P01", "../../x"), ("/etc/passwd",), ("a/../../b",), ("a\\..\\b",)):
+        with pytest.raises(ValueError, match="refused|escapes"):
             safe_join(tmp_path, *parts)
 
 
-def test_safe_join_refuses_symlink_escape(tmp_path):
-    outside = tmp_path / "outside"
+def test_safe_join_follows_links_the_user_made(tmp_path):
+    # Frames on another disk, linked into the dataset root: the link is the user's layout.
+    outside = tmp_path / "other-disk" / "P01"
     root = tmp_path / "root"
-    outside.mkdir()
+    (outside / "rgb_frames").mkdir(parents=True)
     root.mkdir()
-    os.symlink(outside, root / "link")
+    os.symlink(outside, root / "P01")
+    path = safe_join(root, "P01", "rgb_frames")
+    assert path == root.resolve() / "P01" / "rgb_frames" and path.is_dir()
+    # Names stay names: a '..' cannot climb out through the link either.
     with pytest.raises(ValueError, match="escapes"):
-        safe_join(root, "link", "file.txt")
+        safe_join(root, "P01", "../..")
 
 
 def test_atomic_write_replaces_and_leaves_no_temp(tmp_path):
