@@ -20,7 +20,14 @@ from safetensors.torch import load_file, save_file
 from torch.utils.data import DataLoader, Dataset
 
 from egomine.errors import InputError
-from egomine.metrics import confusion_matrix, metrics_from_confusion, predict_labels
+from egomine.metrics import (
+    confusion_matrix,
+    gat_confusion,
+    gat_from_confusion,
+    gat_predict,
+    metrics_from_confusion,
+    predict_labels,
+)
 from egomine.train.data import collate
 from egomine.train.gat import GAT, IGNORE_INDEX, GATConfig
 
@@ -168,9 +175,15 @@ def evaluate_gat(
     with_depth: bool = False,
     device: str | None = None,
 ) -> dict:
-    """mIoU, F1, accuracy (see :mod:`egomine.metrics`) over ``dataset``, from the summed confusion matrix.
+    """GAT's published metrics over ``dataset`` (:func:`egomine.metrics.gat_from_confusion`).
 
-    ``tau`` defaults to the model's training ``tau``. Depth is fed only with ``with_depth``.
+    Each image's scores are min-max normalised and thresholded at ``tau`` as GAT's test.py does
+    (:func:`~egomine.metrics.gat_predict`); the confusion matrix is summed over images; ``miou``,
+    ``f1``, ``macc``, ``pixel_accuracy`` and the per-class ``iou`` are GAT's (fractions, GAT
+    prints them x100). ``accuracy`` is ``pixel_accuracy``. egomine's own variant (raw scores
+    against ``tau``, means with and without background) is under ``"egomine"``. ``tau`` defaults
+    to the model's training ``tau`` (0.8, as GAT's test.py). Depth is fed only with ``with_depth``.
+    Pixels labelled 255 (affordances the model lacks) are skipped by both.
     """
     names = ["background", *model.config.affordances]
     ds_aff = getattr(dataset, "affordances", None)
@@ -182,13 +195,17 @@ def evaluate_gat(
     device = device or next(model.parameters()).device
     was_training = model.training
     model.eval()
-    conf = np.zeros((len(names), len(names)), dtype=np.int64)
+    n = len(names)
+    conf = np.zeros((n, n), dtype=np.int64)
+    hist = np.zeros((n, n), dtype=np.int64)
     for i in range(len(dataset)):
         batch = collate([dataset[i]], model.config.affordances)  # remaps shard-sample labels
         depth = batch["depth"].to(device) if with_depth and "depth" in batch else None
         scores = model(batch["image"].to(device), depth)[0].cpu().numpy()
-        conf += confusion_matrix(
-            predict_labels(scores, tau), batch["label"][0].numpy(), len(names), IGNORE_INDEX
-        )
+        truth = batch["label"][0].numpy()
+        conf += confusion_matrix(predict_labels(scores, tau), truth, n, IGNORE_INDEX)
+        hist += gat_confusion(truth, gat_predict(scores, tau), n)
     model.train(was_training)
-    return {**metrics_from_confusion(conf, names), "tau": tau, "images": len(dataset)}
+    gat = gat_from_confusion(hist, names)
+    return {**gat, "accuracy": gat["pixel_accuracy"], "tau": tau, "images": len(dataset),
+            "egomine": metrics_from_confusion(conf, names)}
