@@ -119,15 +119,62 @@ class MergedDetections:
 
 def file_sha256(path: Path) -> str:
     """sha256 of a file's bytes, cached within the process by (path, size, mtime)."""
-    st = os.stat(path)
-    key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
-    if key not in _SHA_CACHE:
-        h = hashlib.sha256()
-        with open(path, "rb") as f:
-            for chunk in iter(lambda: f.read(1 << 20), b""):
-                h.update(chunk)
-        _SHA_CACHE[key] = h.hexdigest()
+    try:
+        st = os.stat(path)
+        key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
+        if key not in _SHA_CACHE:
+            h = hashlib.sha256()
+            with open(path, "rb") as f:
+                for chunk in iter(lambda: f.read(1 << 20), b""):
+                    h.update(chunk)
+            _SHA_CACHE[key] = h.hexdigest()
+    except OSError as e:
+        raise InputError(path, f"cannot read: {e.strerror or e}") from e
     return _SHA_CACHE[key]
+
+
+def _folder_digest(folder: Path) -> tuple[int, int, str]:
+    """(count, total bytes, sha256 of sorted name/size/mtime_ns) of a folder's JPEGs."""
+    entries = []
+    try:
+        for e in os.scandir(folder):
+            if e.name.endswith(".jpg"):
+                st = e.stat()  # follows links: a linked frame counts as the file it names
+                entries.append((e.name, st.st_size, st.st_mtime_ns))
+    except OSError as e:
+        raise InputError(getattr(e, "filename", None) or folder, f"cannot read frames folder: {e.strerror or e}") from e
+    entries.sort()
+    h = hashlib.sha256()
+    for name, size, mtime in entries:
+        h.update(f"{name} {size} {mtime}\n".encode())
+    return len(entries), sum(e[1] for e in entries), h.hexdigest()
+
+
+def _file_digest(path: Path, edge: int = 1 << 16) -> str:
+    """sha256 of a file's size, mtime_ns and its first and last ``edge`` bytes."""
+    try:
+        st = os.stat(path)
+        h = hashlib.sha256(f"{st.st_size} {st.st_mtime_ns}\n".encode())
+        with open(path, "rb") as f:
+            h.update(f.read(edge))
+            if st.st_size > edge:
+                f.seek(max(edge, st.st_size - edge))
+                h.update(f.read(edge))
+    except OSError as e:
+        raise InputError(path, f"cannot read: {e.strerror or e}") from e
+    return h.hexdigest()
+
+
+def _ranges(frames: set[int], most: int = 6) -> str:
+    """``1-9, 12, 15-20`` (the first ``most`` runs, then how many more)."""
+    runs: list[list[int]] = []
+    for k in sorted(frames):
+        if runs and k == runs[-1][1] + 1:
+            runs[-1][1] = k
+        else:
+            runs.append([k, k])
+    text = ", ".join(f"{a}-{b}" if b > a else str(a) for a, b in runs[:most])
+    return text + (f" and {len(runs) - most} more runs" if len(runs) > most else "")
 
 
 class Dataset:
@@ -139,7 +186,7 @@ class Dataset:
         self._frames: dict[str, FrameSource] = {}
         self._detections: dict[str, DetectionSource] = {}
         self._video_info: dict[str, VideoInfo] | None = None
-        self._folder_stats: dict[str, tuple[int, int]] = {}
+        self._folder_stats: dict[str, tuple[int, int, str]] = {}
         self._fho: list[FhoAction] | None = None
         self._fho_by_video: dict[str, list[FhoAction]] | None = None
 
@@ -153,16 +200,30 @@ class Dataset:
 
     def _read_narration_file(self, i: int) -> NarrationTable:
         path = self._path(self.config.narrations[i], f"narrations[{i}]")
+        table = self._read_narrations_at(path)
+        # Rows name their file relative to the root: a row is part of an item's key, and the same
+        # dataset under another root must give the same keys. Problems keep the full path (for users).
+        prefix, rel = f"{path}:", f"{self._relative(path)}:"
+        table.rows = [dataclasses.replace(n, source=rel + n.source[len(prefix):])
+                      if n.source.startswith(prefix) else n for n in table.rows]
+        return table
+
+    def _read_narrations_at(self, path: Path) -> NarrationTable:
         if self.config.format == "ego4d":
             return read_ego4d_narrations(path)
         if self.config.format == "generic":
-            header = next(_records(path), (1, []))[1]
+            header = next(_records(path, per_row_text=True), (1, []))[1]
             if is_generic_header(header):
                 return read_generic_narrations(path, self.frame_rate)
         return read_narrations(path)
 
-    @staticmethod
-    def _merge(parts: list[NarrationTable]) -> NarrationTable:
+    def source_place(self, n: Narration) -> tuple[str, int | None]:
+        """(full path, line) of the row a narration came from."""
+        path, _, line = n.source.rpartition(":")
+        full = path if not path or Path(path).is_absolute() else str(self.root / path)
+        return full, int(line) if line.isdigit() else None
+
+    def _merge(self, parts: list[NarrationTable]) -> NarrationTable:
         """One table of all parts; a repeated narration id is a problem and its later row is dropped."""
         table = NarrationTable()
         seen: set[str] = set()
@@ -170,14 +231,7 @@ class Dataset:
             table.problems.extend(part.problems)
             for n in part.rows:
                 if n.narration_id in seen:
-                    path, _, line = n.source.rpartition(":")
-                    table.problems.append(
-                        InputProblem(
-                            path,
-                            int(line) if line.isdigit() else None,
-                            f"duplicate narration_id {n.narration_id}",
-                        )
-                    )
+                    table.problems.append(InputProblem(*self.source_place(n), f"duplicate narration_id {n.narration_id}"))
                     continue
                 seen.add(n.narration_id)
                 table.rows.append(n)
@@ -335,41 +389,53 @@ class Dataset:
     def fingerprint(self, video_id: str) -> dict:
         """A small stable dict naming a video's inputs, for cache keys.
 
-        Detections by content hash; frames by relative path, kind, count and bytes (no mtimes, so the
-        key is the same on another machine with the same data).
+        Detections by content hash. Frames by path relative to the root, kind, count, bytes and a
+        digest that sees a frame replaced by another of the same size: of every JPEG's name, size and
+        mtime_ns (a folder), or of the size, mtime_ns and first and last 64 KiB (a tar or video
+        file). Reading every frame would cost as much as mining; mtimes are kept by ``mv``,
+        ``cp -a``, ``rsync -a`` and by extracting the same tar, so a dataset moved or copied that
+        way keeps its keys, while a copy that resets mtimes recomputes (never a stale result).
         """
         frames = self.frames(video_id)
         if isinstance(frames, RgbFramesFolder):
             if video_id not in self._folder_stats:  # one scan per video and process (EPIC: ~1e5 files)
-                entries = [e for e in os.scandir(frames.folder) if e.name.endswith(".jpg")]
-                self._folder_stats[video_id] = (len(entries), sum(e.stat().st_size for e in entries))
-            count, size = self._folder_stats[video_id]
+                self._folder_stats[video_id] = _folder_digest(frames.folder)
+            count, size, digest = self._folder_stats[video_id]
             fr = {
                 "kind": "rgb_frames",
-                "path": frames.folder.relative_to(self.root).as_posix(),
+                "path": self._relative(frames.folder),
                 "count": count,
                 "bytes": size,
+                "digest": digest,
             }
         else:
             path = frames.path if isinstance(frames, RgbFramesTar | VideoFile) else None
             kind = "rgb_frames_tar" if isinstance(frames, RgbFramesTar) else "video"
             fr = {
                 "kind": kind,
-                "path": path.relative_to(self.root).as_posix() if path else None,
+                "path": self._relative(path) if path else None,
                 "count": frames.num_frames,
                 "bytes": path.stat().st_size if path else None,
+                "digest": _file_digest(path) if path else None,
             }
         det = None
         if self.config.detections is not None:
             p = self.detection_path(video_id)
             if p.is_file():
-                det = {"path": p.relative_to(self.root).as_posix(), "sha256": file_sha256(p)}
+                det = {"path": self._relative(p), "sha256": file_sha256(p)}
         out = {"video_id": video_id, "format": self.config.format, "frames": fr, "detections": det}
         if self.config.fho:
             # This video's annotated actions only: another video's edits leave its items' keys alone.
             actions = [dataclasses.asdict(a) for a in self.fho_actions(video_id)]
             out["fho"] = hashlib.sha256(json.dumps(actions, sort_keys=True).encode()).hexdigest()
         return out
+
+    def _relative(self, path: Path) -> str:
+        """``path`` relative to the root, as joined (links the user made are not resolved)."""
+        try:
+            return Path(path).relative_to(self.root).as_posix()
+        except ValueError:
+            return Path(path).as_posix()
 
     # ------------------------------------------------------------ check
 
@@ -399,35 +465,56 @@ class Dataset:
         attempt(self.video_info)
         if self.config.fho:
             attempt(self.fho)
-        by_video = table.by_video()
-        for vid, rows in by_video.items():
+        for vid, rows in table.by_video().items():
             frames = attempt(self.frames, vid)
-            if frames is None:
-                continue
-            last = max(rows, key=lambda n: n.stop_frame)
-            if last.stop_frame > frames.num_frames:
-                path, _, line = last.source.rpartition(":")
-                problems.append(
-                    InputProblem(
-                        path,
-                        int(line) if line.isdigit() else None,
-                        f"{last.narration_id} stops at frame {last.stop_frame} but {vid} "
-                        f"has {frames.num_frames} frames",
-                    )
-                )
-            if self.config.detections is None and not self.config.fho:
-                continue
-            dets = attempt(self.detections, vid)
-            if dets is not None and len(dets) < frames.num_frames and self.config.format == "epic100":
-                problems.append(
-                    InputProblem(
-                        str(self.detection_path(vid)),
-                        None,
-                        f"{len(dets)} detection frames for {frames.num_frames} video frames",
-                    )
-                )
+            if frames is not None:
+                self._check_video(vid, rows, frames, problems, attempt)
         # One cause (an unreadable FHO file, say) can surface through several readers: report it once.
         return list(dict.fromkeys(problems))
+
+    def _check_video(self, vid: str, rows: list[Narration], frames: FrameSource,
+                     problems: list[InputProblem], attempt) -> None:
+        """Frames inside every narrated window present, a few of them and of the detections decodable."""
+        where = str(getattr(frames, "folder", None) or getattr(frames, "path", self.root))
+        present = getattr(frames, "frames_present", None)
+        n = frames.num_frames
+        missing: set[int] = set()
+        first_row: Narration | None = None
+        for row in rows:
+            window = range(max(1, row.start_frame), row.stop_frame + 1)
+            gone = [k for k in window if k > n] if present is None else [k for k in window if k not in present]
+            if gone:
+                missing.update(gone)
+                first_row = first_row or row
+        if first_row is not None:
+            path, line = self.source_place(first_row)
+            wanted = len({k for r in rows for k in range(max(1, r.start_frame), r.stop_frame + 1)})
+            have = f"{n} frames" if present is None else f"{len(present)} frames, up to {n}"
+            problems.append(InputProblem(
+                where, None,
+                f"video {vid}: {len(missing)} of the {wanted} frames inside its narrated windows are missing "
+                f"(frames {_ranges(missing)}; {where} has {have}; first narration {first_row.narration_id} "
+                f"at {path}:{line})"))
+        # A few frames inside the windows, decoded (corrupt JPEGs, a video cut short).
+        inside = sorted({k for r in rows for k in (r.start_frame, (r.start_frame + r.stop_frame) // 2, r.stop_frame)
+                         if 1 <= k <= n and (present is None or k in present)})
+        sample = [inside[i] for i in sorted({round(j * (len(inside) - 1) / 4) for j in range(5)})] if inside else []
+        if attempt(lambda: frames.size) is None:
+            return
+        for k in sample:
+            attempt(frames.read, k)
+        if self.config.detections is None and not self.config.fho:
+            return
+        dets = attempt(self.detections, vid)
+        if dets is None:
+            return
+        if len(dets) < n and self.config.format == "epic100":
+            problems.append(InputProblem(str(self.detection_path(vid)), None,
+                                         f"{len(dets)} detection frames for {n} video frames"))
+        count = len(dets)
+        spread = [1 + round(j * (count - 1) / 15) for j in range(16)] if count else []
+        for k in sorted(set(sample) | set(spread)):
+            attempt(dets.get, k)
 
     def close(self) -> None:
         for src in self._frames.values():

@@ -184,8 +184,11 @@ class RgbFramesFolder(_JpegSource):
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise InputError(self.folder, "frames folder does not exist")
-        self._present = frozenset(
-            int(m[1]) for e in os.scandir(self.folder) if (m := _JPEG_NAME.fullmatch(e.name)))
+        try:
+            self._present = frozenset(
+                int(m[1]) for e in os.scandir(self.folder) if (m := _JPEG_NAME.fullmatch(e.name)))
+        except OSError as e:  # a linked folder on a disk that is gone, or not readable
+            raise InputError(self.folder, f"cannot list frames folder: {e.strerror or e}") from e
         # The highest frame number, not the number of files: a missing frame must not shorten the video.
         self._count = max(self._present, default=0)
 

@@ -93,7 +93,9 @@ def test_check_reports_short_detections_and_late_narration(tmp_path):
     write_narrations_csv(root / "annotations" / "EPIC_100_train.csv", [_narr("P01_01", 0, 0.02, 1.0)])
     reasons = [p.reason for p in Dataset(config, tmp_path).check()]
     assert any("5 detection frames for 12 video frames" in r for r in reasons), reasons
-    assert any("stops at frame 60" in r for r in reasons), reasons
+    # Frames 1..60 of the window, of which 13..60 lie past the folder's last frame.
+    assert any("video P01_01: 48 of the 60 frames inside its narrated windows are missing (frames 13-60" in r
+               for r in reasons), reasons
 
 
 def test_frames_detections_and_caching(tmp_path, monkeypatch):
@@ -118,7 +120,7 @@ def test_frames_detections_and_caching(tmp_path, monkeypatch):
 
 def test_fingerprint_is_stable_across_copies_and_tracks_content(tmp_path):
     config = _make_epic(tmp_path / "a" / "data")
-    shutil.copytree(tmp_path / "a", tmp_path / "b", copy_function=shutil.copy)  # new mtimes
+    shutil.copytree(tmp_path / "a", tmp_path / "b")  # copy2: mtimes kept (as mv, cp -a, rsync -a)
     fa = Dataset(config, tmp_path / "a").fingerprint("P01_01")
     fb = Dataset(config, tmp_path / "b").fingerprint("P01_01")
     assert fa == fb
@@ -127,6 +129,21 @@ def test_fingerprint_is_stable_across_copies_and_tracks_content(tmp_path):
     write_hoa_pickle(tmp_path / "b" / "data" / "hand-objects" / "P01" / "P01_01.pkl", [b""] * N_FRAMES)
     fc = Dataset(config, tmp_path / "b").fingerprint("P01_01")
     assert fc["detections"]["sha256"] != fa["detections"]["sha256"] and fc["frames"] == fa["frames"]
+
+
+def test_fingerprint_sees_a_frame_replaced_by_one_of_the_same_size(tmp_path):
+    config = _make_epic(tmp_path / "data")
+    folder = tmp_path / "data" / "P01" / "rgb_frames" / "P01_01"
+    before = Dataset(config, tmp_path).fingerprint("P01_01")["frames"]
+    good = (folder / "frame_0000000003.jpg").read_bytes()
+    bad = bytearray(good)
+    bad[len(bad) // 2] ^= 0xFF  # same size, one byte changed
+    (folder / "frame_0000000003.jpg").write_bytes(bytes(bad))
+    changed = Dataset(config, tmp_path).fingerprint("P01_01")["frames"]
+    assert (changed["count"], changed["bytes"]) == (before["count"], before["bytes"])
+    assert changed["digest"] != before["digest"]
+    (folder / "frame_0000000003.jpg").write_bytes(good)  # restored: a new file, recomputed again
+    assert Dataset(config, tmp_path).fingerprint("P01_01")["frames"]["digest"] != changed["digest"]
 
 
 def test_generic_jsonl_detections_scale_from_detection_size(tmp_path):
