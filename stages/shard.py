@@ -1,6 +1,13 @@
-"""shard: the object crop, its label map (0 background, 1 grasp, 2 the tool's functional affordance)
-and metadata for one item; ``finalize`` packs a run's samples into content-addressed MCAP shards
-with one index file per manifest."""
+"""shard: the object crop, its label map (0 background, 1 grasp, 2 the tool's functional affordance),
+its depth and metadata for one item; ``finalize`` packs a run's samples into content-addressed MCAP
+shards with one index file per manifest.
+
+Depth is the ``depth`` backend run on the crop, min-max normalised over the crop and stored as a
+16-bit PNG (0 nearest .. 65535 farthest, relative: no units). ``meta["depth_source"]`` names what
+made it: ``depth-anything`` (a learned monocular estimate from local weights) or ``classical``, the
+embedded placeholder, which is a vertical ramp that ignores the image (bottom near, top far) and is
+no depth estimate at all: train with depth only on ``depth-anything`` samples.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +22,9 @@ from egomine.shards.index import run_index_path, write_indexed_shards
 from egomine.shards.sample import Sample, encode_jpeg, encode_png, make_label_map
 
 NAME = "shard"
-VERSION = 2
+VERSION = 3  # 3: depth stored; narrations.use is "" (not None) when there is no use clip
 INPUTS = ("contact", "precontact", "functional", "correspond", "segment", "quality")
+BACKENDS = ("depth",)
 PARAMS = {
     "crop_margin": 0.15,  # the crop is the object box grown by this fraction of its size
     "jpeg_quality": 95,
@@ -24,12 +32,24 @@ PARAMS = {
 }
 
 log = logging.getLogger(__name__)
+DEPTH_NOTES = {
+    "classical": "placeholder prior: a vertical ramp over the crop (bottom near, top far), not an estimate",
+    "depth-anything": "Depth Anything relative depth on the crop, min-max normalised",
+}
 
 
 def _crop_box(box, margin: float, size) -> tuple[int, int, int, int]:
     m = margin * max(box[2] - box[0], box[3] - box[1])
     x1, y1, x2, y2 = expand_box(box, m, size)
     return int(np.floor(x1)), int(np.floor(y1)), int(np.ceil(x2)) + 1, int(np.ceil(y2)) + 1
+
+
+def crop_depth(estimator, crop_bgr: np.ndarray) -> np.ndarray:
+    """uint16 relative depth of the crop: the estimator's output min-max normalised, 65535 = farthest."""
+    d = np.asarray(estimator.predict(crop_bgr), np.float64)
+    lo, hi = float(d.min()), float(d.max())
+    rel = (d - lo) / (hi - lo) if hi - lo > 1e-12 else np.zeros_like(d)
+    return np.round(rel * 65535.0).astype(np.uint16)
 
 
 def run(ctx) -> Outcome:
@@ -50,10 +70,14 @@ def run(ctx) -> Outcome:
     grasp = np.asarray(pre["grasp_points"], np.float64)
     func = np.asarray([cor["point"]], np.float64)
     item = ctx.item.data
+    crop = image[y1:y2, x1:x2]
+    estimator = ctx.backend("depth")
+    source = str(getattr(estimator, "source", "unknown"))
+    depth = crop_depth(estimator, crop)
     meta = {
         "sample_id": ctx.item.id, "noun": item["tool"], "affordances": ["grasp", item["affordance"]],
         "video_id": item["video_id"], "narrations": {"take": item["take"]["narration_id"],
-                                                     "use": item["use"]["narration_id"] if item["use"] else None},
+                                                     "use": item["use"]["narration_id"] if item["use"] else ""},
         "frames": {"contact": con["contact_frame"], "precontact": pre["precontact_frame"],
                    "functional_source": fun["frame"], "functional_path": fun["path"]},
         "points": {"grasp": grasp - offset, "functional": func - offset,
@@ -62,12 +86,13 @@ def run(ctx) -> Outcome:
         "crop_box": [x1, y1, x2, y2], "contact_crop_box": [cx1, cy1, cx2, cy2],
         "quality": inp["quality"].data["quality"], "scores": inp["quality"].data["factors"],
         "stage_keys": {n: inp[n].record.key for n in INPUTS} | {"shard": ctx.key},
+        "depth_source": source, "depth_units": "relative, 0 nearest .. 65535 farthest in the crop",
+        "depth_note": DEPTH_NOTES.get(source, "depth backend without a source name"),
     }
-    blobs = {"image_jpeg": encode_jpeg(image[y1:y2, x1:x2], p.jpeg_quality), "label_png": encode_png(label),
+    blobs = {"image_jpeg": encode_jpeg(crop, p.jpeg_quality), "label_png": encode_png(label),
+             "depth_png": encode_png(depth),
              "contact_jpeg": encode_jpeg(contact_img[cy1:cy2, cx1:cx2], p.jpeg_quality)}
     return ok(meta, blobs, quality=meta["quality"], crop_w=x2 - x1, crop_h=y2 - y1)
-
-
 
 
 def finalize(run_ctx, records) -> None:
@@ -79,7 +104,7 @@ def finalize(run_ctx, records) -> None:
             if rec is None or rec.status != "ok":
                 continue
             r = StageResult(run_ctx.store, rec)
-            yield Sample(item.id, r.data, r.blob("image_jpeg"), r.blob("label_png"),
+            yield Sample(item.id, r.data, r.blob("image_jpeg"), r.blob("label_png"), r.blob("depth_png"),
                          attachments={"contact_jpeg": r.blob("contact_jpeg")})
 
     params = run_ctx.params(NAME)

@@ -20,6 +20,8 @@ class ClassicalDepth:
     """Vertical-ramp pseudo-depth: 1.0 on the top row (far), 0.0 on the bottom row (near)."""
 
     capability = "depth"
+    # What shards record as meta["depth_source"]: this is a placeholder, not a depth estimate.
+    source = "classical"
 
     def predict(self, image: np.ndarray) -> np.ndarray:
         if not isinstance(image, np.ndarray) or image.ndim not in (2, 3):

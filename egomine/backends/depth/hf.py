@@ -46,6 +46,8 @@ def input_shape(height: int, width: int, input_size: int, multiple: int) -> tupl
 class DepthAnythingEstimator:
     """Per-frame depth at the frame's resolution (float32 HxW, larger = farther)."""
 
+    source = "depth-anything"  # meta["depth_source"] of the shards it makes
+
     def __init__(
         self, weights: str | None, *, device: str = "auto", dtype: str = "auto", input_size: int = 518
     ):
