@@ -21,7 +21,7 @@ CONFIGS: dict[str, dict] = {
     "default": {},
     "pycolmap": {"precontact": {"estimator": "pycolmap"}},
     "anchor": {"precontact": {"features": "sift", "ratio": 0.7, "estimator": "ransac", "threshold_px": 4.0,
-                              "max_candidates": 1, "chain_max_frames": 0, "min_inliers": 4,
+                              "max_candidates": 1, "chain_max_s": 0.0, "min_inliers": 4,
                               "min_inlier_ratio": 0.0, "max_reproj_px": 1e9, "max_scale_change": 1e9,
                               "min_box_iou": 0.0, "region_scale": 100.0}},
 }

@@ -1,12 +1,15 @@
-"""precontact: the last clean view of the object before contact, the homography contact→pre-contact,
-and the contact points projected into it and snapped into the object.
+"""precontact: the clearest clean view of the object before contact, the homography
+contact→pre-contact, and the contact points projected into it and snapped into the object.
 
-Walks back from the contact frame to frames where the active hand is not in contact and an
-object box of similar area is free of hands; the homography from features outside hands, near
-the object, must pass the limits, carry the contact box onto the candidate box, and agree with
-the chain of consecutive-frame estimates. Every rejection is counted in the numbers. Annotated
-pre-contact frames (Ego4D FHO ``pre_frame``, ``pre_15``...; egomine.mining.critical) are tried
-first, wherever they lie; ``precontact_source`` says whether the frame taken is one of them.
+Candidates are frames before contact where the active hand is not in contact and neither its
+track (carried through missed detections, dilated in time) nor any arm comes near the object
+(egomine.mining.cleanview). Up to ``max_candidates`` of them, spread in time, get a homography
+from features near the object and away from hands and arms; it must pass the limits and carry
+the contact box onto a detected box there. Then pixels decide: each candidate's object region
+must agree with a candidate at another moment, and the sharpest agreeing view is taken, if it
+agrees with the chain of consecutive-frame estimates. Every candidate's numbers are in the
+record (``candidates``). Annotated pre-contact frames (Ego4D FHO; egomine.mining.critical) are
+taken first where their homography passes; ``precontact_source`` says which path was taken.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from egomine.geometry.masks import mask_box, mask_to_png
 from egomine.geometry.sampling import snap_into_mask
 from egomine.geometry.segmentation import object_coloured
 from egomine.mining import dets
+from egomine.mining.cleanview import HandNearness, ViewCandidate, choose_view, hand_track, score_views
 from egomine.mining.critical import annotated_first, annotated_precontact
 from egomine.mining.plate import change_mask, plate_frames
 from egomine.mining.precontact import (
@@ -32,18 +36,27 @@ from egomine.mining.precontact import (
     chain_disagreement_px,
     chain_frames,
     homography_config,
+    projected_box,
+    spread,
+    union_box,
 )
 from egomine.types import box_iou
 
 NAME = "precontact"
-VERSION = 12
+VERSION = 13
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
     "max_back_s": 2.0,  # how far before contact to look, seconds
     "max_area_ratio": 1.6,  # candidate box area within [1/r, r] of the contact box
-    "hand_clearance_px": 3.0,  # no hand box may come this close to the candidate object box
-    "max_candidates": 6,  # candidates tried, nearest first
+    "hand_clearance_px": 3.0,  # no hand box (or its arm) may come this close to the object box
+    "track_gap_s": 0.25,  # a missed hand detection is filled from detections this near in time
+    "track_dilate_s": 0.05,  # a frame this near in time to one with a hand near the object is not clean
+    "max_candidates": 6,  # candidates scored, nearest first, spread in time
+    "candidate_spacing_s": 0.05,  # at least this far apart
+    "agreement_separation_s": 0.05,  # a view is compared with views at least this far away in time
+    "min_agreement": 0.8,  # NCC of the object region with its best partner view
+    "sharpness_tolerance": 0.5,  # views at least half as sharp as the sharpest count as sharp; the nearest wins
     "features": default_method(),  # surf when the installed OpenCV has it, else sift; or orb
     "ratio": 0.75,
     "estimator": "magsac",  # ransac | magsac | pycolmap
@@ -55,12 +68,12 @@ PARAMS = {
     "max_reproj_px": 3.0,
     "max_scale_change": 2.0,
     "min_box_iou": 0.5,  # contact box carried by H must meet the candidate box
-    "chain_max_frames": 60,  # cross-check against a chain of estimates up to this gap
+    "chain_max_s": 1.0,  # cross-check against a chain of estimates up to this gap (seconds)
     "chain_links": 2,  # the chain has at most this many links, evenly spaced (bench: 4 is no better)
     "max_chain_disagreement_px": 4.0,
     "snap_erode_px": 2,
     "plate": True,  # object mask from the scene the object leaves behind (egomine.mining.plate)
-    "plate_min_gap_frames": 10,  # the plate frame is at least this long after contact
+    "plate_min_gap_s": 0.17,  # the plate frame is at least this long after contact (seconds)
     "plate_max_tries": 2,
     "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this
     "plate_min_diff": 18.0,  # Lab distance below which a change is noise
@@ -71,7 +84,7 @@ PARAMS = {
 }
 
 
-def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p):
+def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p, rate: float):
     """The object in the pre-contact frame: its footprint against a later frame where it has gone
     (see egomine.mining.plate), else the segmenter prompted with the box. Returns
     (mask, score, source, numbers)."""
@@ -82,7 +95,7 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
         # The footprint's homography wants many table features: a wider region than the take's.
         cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": p.plate_region_scale})
         feats = RegionFeatures(feats.source, frames, box_p, cfg)
-        for g in plate_frames(frames, cf, box_p, min_gap=p.plate_min_gap_frames,
+        for g in plate_frames(frames, cf, box_p, min_gap=round(p.plate_min_gap_s * rate),
                               clearance_px=p.hand_clearance_px, max_object_iou=0.3)[: p.plate_max_tries]:
             est, _, _ = feats.homography(f, g, ctx.seed)
             reason, hnums = check_homography(est, box_p, feats.cfg.limits)
@@ -110,45 +123,79 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
     return obj.mask, obj.score, "plate" if mask is not None else "segmenter", numbers
 
 
+def _views(ctx, feats: RegionFeatures, frames, cf: int, box_c, cands) -> tuple[list[ViewCandidate], list[dict]]:
+    """Homographies contact -> each candidate, checked; (passing views, every candidate's numbers)."""
+    p = ctx.params
+    views, rows = [], []
+    for f, box_f in cands:
+        est, _, _ = feats.homography(cf, f, ctx.seed)
+        reason, numbers = check_homography(est, box_c, feats.cfg.limits)
+        row = {"frame": f, **{k: numbers[k] for k in ("n_inliers", "inlier_ratio", "reproj_error_px") if k in numbers}}
+        if reason is None:
+            carried = projected_box(est.H, box_c)
+            if box_f != box_c:  # a detected box there: the carried contact box must meet it
+                row["box_match_iou"] = box_match_iou(est.H, box_c, box_f)
+                if row["box_match_iou"] < p.min_box_iou:
+                    reason = "object_moved"
+            box_v = union_box(carried, box_f) if box_f != box_c else carried
+        row["rejected"] = reason
+        rows.append(row)
+        if reason is None:
+            views.append(ViewCandidate(f, tuple(float(v) for v in box_v), np.linalg.inv(est.H)))
+    return views, rows
+
+
 def run(ctx) -> Outcome:
     p = ctx.params
     det, con = ctx.inputs["detect"].data, ctx.inputs["contact"].data
-    frames = dets.load_window(det, "take")
+    frames, rate = dets.load_window(det, "take"), det["frame_rate"]
     cf, box_c = con["contact_frame"], tuple(con["object_box"])
-    max_back = round(p.max_back_s * det["frame_rate"])
+    max_back = round(p.max_back_s * rate)
+    source = ctx.dataset.frames(ctx.item.data["video_id"])
+    track = hand_track(frames, con["side"], max_gap=round(p.track_gap_s * rate))
+    near = HandNearness(frames, track, source.size, p.hand_clearance_px, dilate=round(p.track_dilate_s * rate))
     annotated = annotated_precontact(ctx.item.data["take"].get("critical_frames"), cf)
     cands = candidate_frames(frames, cf, con["side"], box_c, max_back=max([max_back] + [cf - f for f in annotated]),
-                             max_area_ratio=p.max_area_ratio, hand_clearance_px=p.hand_clearance_px)
+                             near=near, max_area_ratio=p.max_area_ratio)
     cands = annotated_first(cands, annotated, cf, max_back)
     if not cands:
-        return skip("object_never_visible", contact_frame=cf, frames_searched=round(p.max_back_s * det["frame_rate"]))
-    feats = RegionFeatures(ctx.dataset.frames(ctx.item.data["video_id"]), frames, box_c, homography_config(p))
-    rejected: Counter = Counter()
-    last: dict = {}
-    for f, box_p in cands[: p.max_candidates]:
-        est, pa, pb = feats.homography(cf, f, ctx.seed)
-        reason, numbers = check_homography(est, box_c, feats.cfg.limits)
-        last = {"candidate_frame": f, **numbers}
-        if reason is None:
-            iou = box_match_iou(est.H, box_c, box_p)
-            last["box_match_iou"] = iou
-            if iou < p.min_box_iou:
-                reason = "object_moved"
-        if reason is None and cf - f <= p.chain_max_frames:
-            H_chain = feats.chain(chain_frames(cf, f, p.chain_links), ctx.seed)
-            last["chain_disagreement_px"] = chain_disagreement_px(est.H, H_chain, box_c)
-            if last["chain_disagreement_px"] > p.max_chain_disagreement_px:
-                reason = "chain_disagreement"
-        if reason is None:
+        return skip("object_never_visible", contact_frame=cf, frames_searched=max_back)
+    feats = RegionFeatures(source, frames, box_c, homography_config(p), track=track)
+    pool = [c for c in cands if c[0] in annotated][:1] + spread(
+        [c for c in cands if c[0] not in annotated], p.max_candidates, max(1, round(p.candidate_spacing_s * rate)))
+    views, rows = _views(ctx, feats, frames, cf, box_c, pool)
+    score_views(views, {v.frame: feats.image(v.frame) for v in views}, max(1, round(p.agreement_separation_s * rate)))
+    rejected = Counter(r["rejected"] for r in rows if r["rejected"])
+    chosen = None
+    while views:
+        fho = [v for v in views if v.frame in annotated]
+        chosen, why = (fho[0], "annotated") if fho else choose_view(views, p.min_agreement, p.sharpness_tolerance)
+        if chosen is None:
+            rejected[why] += 1
             break
-        rejected[reason] += 1
-    else:
-        # The reason of the nearest candidate is the one a reviewer wants to see first.
-        return skip("homography_rejected", candidates=len(cands), tried=sum(rejected.values()),
-                    **{f"rejected_{k}": v for k, v in rejected.items()}, **last)
+        row = next(r for r in rows if r["frame"] == chosen.frame)
+        if cf - chosen.frame <= round(p.chain_max_s * rate):
+            H_chain = feats.chain(chain_frames(cf, chosen.frame, p.chain_links), ctx.seed)
+            row["chain_disagreement_px"] = chain_disagreement_px(np.linalg.inv(chosen.H_to_contact), H_chain, box_c)
+            if row["chain_disagreement_px"] > p.max_chain_disagreement_px:
+                row["rejected"] = "chain_disagreement"
+                rejected["chain_disagreement"] += 1
+                views.remove(chosen)
+                chosen = None
+                continue
+        break
+    for v in views:
+        row = next(r for r in rows if r["frame"] == v.frame)
+        row.update(sharpness=round(v.sharpness, 2), agreement=None if v.agreement is None else round(v.agreement, 4),
+                   partner=v.partner)
+    if chosen is None:
+        reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
+        return skip(reason, candidates=len(cands), tried=len(pool), **{f"rejected_{k}": v for k, v in rejected.items()})
+    f, box_p, H = chosen.frame, chosen.box, np.linalg.inv(chosen.H_to_contact)
+    est, pa, pb = feats.homography(cf, f, ctx.seed)  # cached features: the inlier matches for QA
     img_p = feats.image(f)
-    grasp = project_points(est.H, np.asarray(con["contact_points"], np.float64))
-    obj_mask, obj_score, source, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p)
+    grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
+    obj_mask, obj_score, source_name, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p, rate)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
     # Into the object's own colours: not onto table seen through a ring handle the mask filled. Kept
@@ -156,15 +203,18 @@ def run(ctx) -> Outcome:
     solid = object_coloured(img_p, obj_mask)
     snapped, moved = snap_into_mask(grasp, solid, p.snap_erode_px)
     data = {
-        "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": est.H, "object_box": box_p,
+        "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": H, "object_box": box_p,
         "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,
         "matches_contact": pa[est.inliers] if len(pa) else [], "matches_pre": pb[est.inliers] if len(pb) else [],
-        "object_mask_score": obj_score, "object_mask_source": source,
-        "precontact_source": "fho" if f in annotated else "detections",
+        "object_mask_score": obj_score, "object_mask_source": source_name,
+        "precontact_source": "fho" if f in annotated else "detections", "candidates": rows,
+        "view_choice": why,
     }
-    numbers = {k: v for k, v in last.items() if k != "candidate_frame"}
+    row = next(r for r in rows if r["frame"] == f)
+    numbers = {k: v for k, v in row.items() if isinstance(v, int | float) and k not in ("frame", "partner")}
     numbers.update(frames_back=cf - f, candidates=len(cands), n_matches=est.n_matches, n_inliers=est.n_inliers,
                    inlier_ratio=est.inlier_ratio, reproj_error_px=est.reproj_error_px,
+                   views_agreeing=sum(v.agreement is not None and v.agreement >= p.min_agreement for v in views),
                    points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
                    annotated_candidates=sum(c[0] in annotated for c in cands), annotated_precontact=int(f in annotated),
                    **{f"rejected_{k}": v for k, v in rejected.items()})

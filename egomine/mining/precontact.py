@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from egomine.geometry.features import Features, detect_and_describe
@@ -21,36 +22,55 @@ from egomine.geometry.homography import (
     project_points,
 )
 from egomine.mining import dets
+from egomine.mining.cleanview import HandNearness, arm_polygon
 from egomine.types import Box, FrameDetections, box_area, box_intersection, box_iou
 
 
 def candidate_frames(frames: dict[int, FrameDetections], contact_frame: int, side: int, contact_box: Box,
-                     *, max_back: int, max_area_ratio: float, hand_clearance_px: float,
-                     min_iou: float = 0.2) -> list[tuple[int, Box]]:
-    """Frames before contact, nearest first, where the active hand is not in contact and an object
-    box of similar area overlapping the contact box (IoU >= ``min_iou`` before motion compensation,
-    which ``box_match_iou`` checks after) is clear of every hand box by ``hand_clearance_px``.
+                     *, max_back: int, near: HandNearness | None = None, max_area_ratio: float = 1.6,
+                     hand_clearance_px: float = 3.0, min_iou: float = 0.2) -> list[tuple[int, Box]]:
+    """Frames before contact, nearest first, where the active hand is not in contact and no hand
+    comes near the object: with ``near`` (egomine.mining.cleanview), no tracked hand or its arm in
+    the frames around; without it, no hand box in the frame itself.
 
-    A box clearance, not an overlap fraction: the frame just before contact usually has the hand
-    touching the object already, and a "fully visible" object must have no hand on it at all."""
+    The object box of a frame is the detected box that overlaps the contact box most (IoU >=
+    ``min_iou``, similar area), else the contact box itself: a missed or jittered object detection
+    must not hide a clean view. The homography then carries the contact box (``projected_box``)."""
     out = []
     area = box_area(contact_box)
     for f in range(contact_frame - 1, contact_frame - max_back - 1, -1):
         d = frames.get(f)
-        if d is None or not d.objects or dets.in_contact(dets.hand_of(d, side)):
+        if d is None or dets.in_contact(dets.hand_of(d, side)):
             continue
-        # The same object first (the box that overlaps the contact box most), then its visibility:
-        # a hidden object must not be replaced by a neighbour that happens to be clear of hands.
-        obj = max(d.objects, key=lambda o: box_iou(o.box, contact_box))
-        if box_iou(obj.box, contact_box) < min_iou:
+        box = contact_box
+        if d.objects:
+            obj = max(d.objects, key=lambda o: box_iou(o.box, contact_box))
+            ratio = box_area(obj.box) / max(area, 1e-6)
+            if box_iou(obj.box, contact_box) >= min_iou and 1 / max_area_ratio <= ratio <= max_area_ratio:
+                box = obj.box
+        test = union_box(box, contact_box)
+        if near is not None:
+            if near.near(f, test):
+                continue
+        elif any(box_intersection(test, dets.expand_box(h.box, hand_clearance_px)) for h in d.hands):
             continue
-        ratio = box_area(obj.box) / max(area, 1e-6)
-        if not (1 / max_area_ratio <= ratio <= max_area_ratio):
-            continue
-        if any(box_intersection(obj.box, dets.expand_box(h.box, hand_clearance_px)) for h in d.hands):
-            continue
-        out.append((f, obj.box))
+        out.append((f, box))
     return out
+
+
+def spread(cands: list[tuple[int, Box]], k: int, min_gap: int) -> list[tuple[int, Box]]:
+    """At most ``k`` candidates, nearest first, each at least ``min_gap`` frames from those kept."""
+    kept: list[tuple[int, Box]] = []
+    for c in cands:
+        if len(kept) >= k:
+            break
+        if all(abs(c[0] - o[0]) >= min_gap for o in kept):
+            kept.append(c)
+    return kept
+
+
+def union_box(a: Box, b: Box) -> Box:
+    return (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
 
 
 def projected_box(H: np.ndarray, box: Box) -> Box:
@@ -69,12 +89,20 @@ class HomographyConfig:
     limits: HomographyLimits
 
 
-def region_features(image: np.ndarray, hands: list[Box], region: Box, cfg: HomographyConfig) -> Features:
-    """Features inside ``region`` and away from the hand boxes, in frame pixels.
-
-    Detected on the region's crop: the scale pyramid of a crop costs a fraction of the frame's."""
+def region_features(image: np.ndarray, hands: list[Box], region: Box, cfg: HomographyConfig,
+                    arms: bool = False) -> Features:
+    """Features inside ``region`` and away from the hand boxes (and, with ``arms``, from the band
+    each hand's forearm covers to the frame edge: the arm moves with the hand, not the table), in
+    frame pixels. Detected on the region's crop: its scale pyramid costs a fraction of the frame's."""
     h, w = image.shape[:2]
     mask = dets.feature_mask((h, w), hands, cfg.hand_margin_px, region)
+    if arms and hands:
+        banned = np.zeros((h, w), np.uint8)
+        for b in hands:
+            cv2.fillConvexPoly(banned, np.round(arm_polygon(b, (w, h))).astype(np.int32), 1)
+        k = 2 * int(cfg.hand_margin_px) + 1
+        banned = cv2.dilate(banned, np.ones((k, k), np.uint8))
+        mask &= banned == 0
     x1, y1, x2, y2 = (int(v) for v in region)
     feats = detect_and_describe(image[y1:y2 + 1, x1:x2 + 1], mask[y1:y2 + 1, x1:x2 + 1], method=cfg.method)
     feats.points = feats.points + np.array([x1, y1], np.float32)
@@ -97,8 +125,10 @@ class RegionFeatures:
     object rests on, which is the plane whose homography carries the grasp points.
     """
 
-    def __init__(self, source, frames: dict[int, FrameDetections], box: Box, cfg: HomographyConfig):
+    def __init__(self, source, frames: dict[int, FrameDetections], box: Box, cfg: HomographyConfig,
+                 track: dict[int, Box] | None = None):
         self.source, self.frames, self.cfg = source, frames, cfg
+        self.track = track  # the active hand's boxes carried through missed detections (cleanview)
         self.size = source.size
         self.region = dets.scale_box(box, cfg.region_scale, self.size)
         self._cache: dict[int, Features] = {}
@@ -109,6 +139,8 @@ class RegionFeatures:
     def get(self, f: int) -> Features:
         if f not in self._cache:
             hands = [h.box for h in self.frames[f].hands] if f in self.frames else []
+            if self.track is not None and f in self.track:
+                hands.append(self.track[f])
             self._cache[f] = region_features(self.image(f), hands, self.region, self.cfg)
         return self._cache[f]
 
