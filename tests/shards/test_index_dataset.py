@@ -10,7 +10,7 @@ from torch.utils.data import DataLoader
 
 from egomine.errors import InputError
 from egomine.shards import ShardIndex, write_indexed_shards
-from egomine.shards.dataset import CROP, ShardDataset, collate
+from egomine.shards.dataset import CROP, ShardDataset, collate, collate_safe_meta
 from tests.shards.helpers import make_samples
 
 
@@ -60,7 +60,7 @@ def test_dataset_yields_what_the_shards_hold(run: tuple[Path, list]) -> None:
         assert ("depth" in item) == (s.depth_png is not None)
         if "depth" in item:
             assert np.allclose(item["depth"][0].numpy() * 65535, s.depth(), atol=0.5)
-        assert item["meta"] == s.meta
+        assert item["meta"] == collate_safe_meta(s.meta) and ds.metadata(i) == s.meta
 
 
 def test_filters(run: tuple[Path, list]) -> None:
