@@ -9,7 +9,15 @@ import os
 import sys
 from pathlib import Path
 
-from egomine.errors import EgomineError
+from egomine.errors import (
+    EXIT_INTERRUPTED,
+    EXIT_ITEMS_FAILED,
+    EXIT_NOTHING_PRODUCED,
+    EXIT_OK,
+    EXIT_PROBLEMS,
+    EXIT_REFUSED,
+    EgomineError,
+)
 
 log = logging.getLogger("egomine")
 
@@ -32,29 +40,93 @@ def _print_summary(summary) -> None:
             print(f"  {n:<12}{r:<34}{c:>5}")
 
 
+FIRST = 5  # how many failures / input problems a run prints
+
+
+def _print_problems(problems: list[str], manifest_path: str) -> None:
+    if not problems:
+        return
+    print(f"{len(problems)} problem(s) in the input files; those rows were left out:", file=sys.stderr)
+    for p in problems[:FIRST]:
+        print(f"  {p}", file=sys.stderr)
+    if len(problems) > FIRST:
+        print(f"  ... and {len(problems) - FIRST} more (`egomine check -m {manifest_path}` lists them all)",
+              file=sys.stderr)
+
+
+def run_exit_code(summary, store, manifest_path: str, selected: bool) -> int:
+    """The exit code of a finished run (README "Exit codes"), printing why when it is not 0."""
+    failed = summary.failed()
+    if failed:
+        items = sorted({i for _, i in failed if i})
+        print(f"egomine: {len(items)} of {summary.items} item(s) failed" if items else "egomine: the run failed",
+              file=sys.stderr)
+        for stage, item in failed[:FIRST]:
+            if item:
+                rec = store.read_record(stage, summary.keys[(stage, item)])
+                message = rec.message if rec is not None else "(record unreadable)"
+            else:
+                message = summary.dataset_record.message
+            print(f"  {stage} {item or '(dataset)'}: {message}", file=sys.stderr)
+        if len(failed) > FIRST:
+            print(f"  ... and {len(failed) - FIRST} more failed result(s) (`egomine status -m {manifest_path}`)",
+                  file=sys.stderr)
+        print("fix the cause and run again: failed results are retried, finished ones are kept", file=sys.stderr)
+        return EXIT_ITEMS_FAILED
+    if summary.items == 0:
+        rec = summary.dataset_record
+        if selected:
+            why = "no item matches --items"
+        elif rec is not None and rec.status == "skipped":
+            why = f"{rec.stage} skipped the dataset: {rec.reason} {rec.numbers}"
+        else:
+            why = (f"{rec.stage if rec else 'the dataset stage'} found no interaction item (a take of a tool "
+                   "narration followed by its use)")
+            if not summary.problems:
+                why += f"; `egomine check -m {manifest_path}` shows what the files hold"
+        print(f"egomine: nothing to mine: {why}", file=sys.stderr)
+        return EXIT_NOTHING_PRODUCED
+    if summary.produced() == 0:
+        print(f"egomine: no item reached {', '.join(summary.targets)} (every one skipped for a reason of its data; "
+              "the reasons are above)", file=sys.stderr)
+        return EXIT_NOTHING_PRODUCED
+    return EXIT_OK
+
+
 def cmd_run(args) -> int:
-    from egomine.engine.runner import run_pipeline
+    from egomine.engine.runner import RunAborted, run_pipeline
+    from egomine.engine.store import Store
 
     m = _manifest(args)
-    summary = run_pipeline(m, args.stage, items=args.items, force=args.force, fail_fast=args.fail_fast,
-                           workers=args.workers, executor=args.executor, progress=not args.quiet)
+    try:
+        summary = run_pipeline(m, args.stage, items=args.items, force=args.force, fail_fast=args.fail_fast,
+                               workers=args.workers, executor=args.executor, progress=not args.quiet)
+    except RunAborted as e:
+        print(f"egomine: stopped (--fail-fast): {e}", file=sys.stderr)
+        return EXIT_ITEMS_FAILED
     _print_summary(summary)
-    if summary.items == 0:
-        print("egomine: no items to mine (see the error above, or `egomine check -m MANIFEST`)", file=sys.stderr)
-        return 1
-    return 0
+    _print_problems(summary.problems, args.manifest)
+    return run_exit_code(summary, Store(m.store_path), args.manifest, bool(args.items))
 
 
 def cmd_status(args) -> int:
     from egomine.engine.status import format_status, pipeline_status
+    from egomine.shards.index import damaged_shards, run_index_path
 
     m = _manifest(args)
     status, n = pipeline_status(m)
+    damaged = damaged_shards(run_index_path(m.store_path, m.name))
     if args.json:
-        print(json.dumps({k: v.as_dict() for k, v in status.items()}, indent=1))
+        doc = {k: v.as_dict() for k, v in status.items()}
+        doc["_shard_files"] = {"damaged": [{"shard": s, "why": w} for s, w in damaged]}
+        print(json.dumps(doc, indent=1))
     else:
         print(format_status(status, n, m))
-    return 0
+        if damaged:
+            print(f"\nshard files: {len(damaged)} DAMAGED (`egomine run shard -m {args.manifest}` rewrites them):")
+            for name, why in damaged:
+                print(f"  {m.store_path / 'shards' / name}: {why}")
+    return EXIT_PROBLEMS if damaged else EXIT_OK
 
 
 def ensure_synthetic(m, *, force: bool = False) -> Path | None:
@@ -91,14 +163,29 @@ def cmd_synth(args) -> int:
 
 
 def cmd_check(args) -> int:
+    from egomine.engine.context import RunContext
+    from egomine.engine.runner import validate_stage_config
+    from egomine.engine.stage import discover
     from egomine.io.dataset import Dataset
 
     m = _manifest(args)
-    problems = Dataset(m.dataset, m.base_dir).check()
+    # The stage parameters and backends `run` would refuse, refused here too (before any file is read).
+    validate_stage_config(RunContext(m, discover()))
+    dataset = Dataset(m.dataset, m.base_dir)
+    problems = dataset.check()
     for p in problems:
         print(f"{p.path}:{p.line}: {p.reason}" if p.line else f"{p.path}: {p.reason}")
+    if not problems and m.dataset.narrations:
+        try:
+            rows = len(dataset.narrations().rows)
+        except EgomineError:
+            rows = -1
+        if rows == 0:
+            names = ", ".join(str(m.dataset_root / f) for f in m.dataset.narrations)
+            print(f"{names}: no narration rows (only a header?): nothing to mine")
+            return EXIT_PROBLEMS
     print(f"{len(problems)} problem(s) found" if problems else "manifest and data look complete")
-    return 1 if problems else 0
+    return EXIT_PROBLEMS if problems else EXIT_OK
 
 
 def cmd_models(args) -> int:
@@ -120,8 +207,10 @@ def cmd_scrub(args) -> int:
 
     m = _manifest(args)
     res = Store(m.store_path).scrub(tmp_age_s=args.tmp_age_s)
-    print(f"store {m.store_path}: " + ", ".join(f"{k} {v}" for k, v in res.items()))
-    return 0
+    print(f"store {m.store_path}: " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in res.items()))
+    if res["corrupt_removed"] or res["corrupt_shards_removed"]:
+        print(f"the next `egomine run shard -m {args.manifest}` recomputes what was removed")
+    return EXIT_OK
 
 
 def cmd_bench(args) -> int:
@@ -204,13 +293,13 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except EgomineError as e:
         print(f"egomine: error: {e}", file=sys.stderr)
-        return 2
+        return EXIT_REFUSED
     except BrokenPipeError:  # `egomine status | head`: the reader left, nothing is wrong
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - keep interpreter shutdown quiet
-        return 0
+        return EXIT_OK
     except KeyboardInterrupt:
         print("egomine: interrupted; finished results are kept in the store", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

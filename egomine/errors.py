@@ -28,3 +28,16 @@ class ManifestError(EgomineError, ValueError):
         self.path = str(path) if path else None
         prefix = f"{self.path}: " if self.path else ""
         super().__init__(f"{prefix}{field}: {message}")
+
+
+class StoreError(EgomineError, OSError):
+    """The store cannot be used (not a folder, not writable, disk full); the message names the path."""
+
+
+# Exit codes of ``egomine run`` (and of the other commands where they apply); README "Exit codes".
+EXIT_OK = 0  # every selected item ended ok, or skipped for a reason of its data
+EXIT_PROBLEMS = 1  # `egomine check` found problems in the data
+EXIT_REFUSED = 2  # refused before or during work: bad command line, manifest, input file or store
+EXIT_ITEMS_FAILED = 3  # the run finished but some items failed (exceptions); the first reasons are printed
+EXIT_NOTHING_PRODUCED = 4  # no item reached the target (no items, none matched --items, 0 shards written)
+EXIT_INTERRUPTED = 130

@@ -6,6 +6,8 @@ Relative paths are relative to the manifest's folder.
 
 from __future__ import annotations
 
+import math
+import re
 from pathlib import Path
 from typing import Any, Literal
 
@@ -49,6 +51,10 @@ class ExecutorConfig(_Strict):
     kind: Literal["local", "process", "ray"] = "local"
     workers: int = Field(1, ge=1)
     address: str | None = None
+
+
+# A manifest name becomes a file name in the store (shards/index-<name>.json): no separators, no "..".
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9_.+-]{1,100}$")
 
 
 class Manifest(_Strict):
@@ -115,9 +121,50 @@ def _same_kind(default: Any, value: Any) -> bool:
     return isinstance(value, type(default))
 
 
+def _non_finite(data: Any, where: str = "") -> str | None:
+    """The dotted field of the first NaN or infinite number in ``data``, or None."""
+    if isinstance(data, float) and not math.isfinite(data):
+        return where or "(top level)"
+    if isinstance(data, dict):
+        for k, v in data.items():
+            found = _non_finite(v, f"{where}.{k}" if where else str(k))
+            if found:
+                return found
+    if isinstance(data, list):
+        for i, v in enumerate(data):
+            found = _non_finite(v, f"{where}.{i}")
+            if found:
+                return found
+    return None
+
+
+def check_name(name: str, field: str = "name", path: Path | None = None) -> str:
+    """A name used as a file name: letters, digits and _ . + - only, no ``..``."""
+    if not isinstance(name, str) or not _SAFE_NAME.match(name) or ".." in name:
+        raise ManifestError(field, f"{name!r} is used as a file name in the store: use letters, digits and "
+                            "_ . + - only (no '/', no '..')", path)
+    return name
+
+
+def _check_ranges(m: Manifest, path: Path | None) -> None:
+    check_name(m.name, "name", path)
+    d = m.dataset
+    for f in ("hand_threshold", "object_threshold"):
+        v = getattr(d, f)
+        if not 0 <= v <= 1:
+            raise ManifestError(f"dataset.{f}", f"{v!r} is out of range: [0, 1]", path)
+    if any(int(x) < 1 for x in d.detection_size):
+        raise ManifestError("dataset.detection_size", f"{list(d.detection_size)} must be two positive sizes", path)
+    for name in m.stages:
+        check_name(name, f"stages.{name}", path)
+
+
 def parse_manifest(data: Any, path: Path | None = None) -> Manifest:
     if not isinstance(data, dict):
         raise ManifestError("(top level)", "a manifest is a YAML mapping", path)
+    bad = _non_finite(data)
+    if bad:
+        raise ManifestError(bad, "is not a finite number (NaN and infinity are refused)", path)
     try:
         m = Manifest.model_validate(data)
     except ValidationError as e:
@@ -127,6 +174,7 @@ def parse_manifest(data: Any, path: Path | None = None) -> Manifest:
     for cap in m.backends:
         if cap not in CAPABILITIES:
             raise ManifestError(f"backends.{cap}", f"unknown capability; known: {', '.join(CAPABILITIES)}", path)
+    _check_ranges(m, path)
     m.path = path
     return m
 
@@ -134,9 +182,15 @@ def parse_manifest(data: Any, path: Path | None = None) -> Manifest:
 def load_manifest(path: str | Path) -> Manifest:
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ManifestError("(file)", "manifest file not found", path) from None
+    except IsADirectoryError:
+        raise ManifestError("(file)", "is a folder, not a manifest file", path) from None
+    except UnicodeDecodeError as e:
+        raise ManifestError("(file)", f"not UTF-8 text (byte {e.start})", path) from None
+    except OSError as e:
+        raise ManifestError("(file)", f"cannot be read: {e.strerror or e}", path) from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as e:

@@ -10,9 +10,11 @@ from functools import cached_property
 from typing import Any
 
 from egomine.backends import registry
-from egomine.engine.keys import canonical_json, sha256_hex
+from egomine.engine.keys import KeyTemplate, canonical_json, sha256_hex
+from egomine.engine.params import validate_params
 from egomine.engine.stage import StageSpec
 from egomine.engine.store import ResultRecord, Store
+from egomine.errors import ManifestError, StoreError
 from egomine.manifest import Manifest
 
 DATASET_ITEM = "__dataset__"
@@ -79,9 +81,14 @@ class RunContext:
     def __init__(self, manifest: Manifest, specs: dict[str, StageSpec]):
         self.manifest = manifest
         self.specs = specs
-        self.store = Store(manifest.store_path)
+        try:
+            self.store = Store(manifest.store_path)
+        except StoreError as e:
+            raise ManifestError("store", str(e), manifest.path) from None
         self._params: dict[str, Params] = {}
         self._identities: dict[str, dict[str, Any]] = {}
+        self._templates: dict[str, KeyTemplate] = {}
+        self.data_hashes: dict[str, str] = {}  # video id -> hash of its data (egomine.engine.runner)
 
     @cached_property
     def dataset(self):
@@ -93,11 +100,20 @@ class RunContext:
         if stage not in self._params:
             spec = self.specs[stage]
             p = self.manifest.stage_params(stage, spec.params)
+            validate_params(stage, p, spec, self.manifest.path)
             if spec.scope == "dataset":
                 # The selection decides which items exist, so it is part of the dataset stage.
                 p["select"] = self.manifest.select.model_dump()
             self._params[stage] = Params(p)
         return self._params[stage]
+
+    def key_template(self, stage: str) -> KeyTemplate:
+        """The stage's key with its fixed part (name, version, params, backends) serialised once."""
+        if stage not in self._templates:
+            spec = self.specs[stage]
+            self._templates[stage] = KeyTemplate(spec.name, spec.version, dict(self.params(stage)),
+                                                 self.backend_identities(stage))
+        return self._templates[stage]
 
     def backend_spec(self, stage: str, capability: str):
         default = self.specs[stage].module.__dict__.get("DEFAULT_BACKENDS", {}).get(capability, "classical")

@@ -121,10 +121,15 @@ def _alive(entry: Path) -> bool:
 def registered_run(store_root: Path) -> Iterator[tuple[int, int]]:
     """Register this run in ``<store>/runs/`` while it lasts; yields (rank, live runs), ranked by
     start time, so concurrent runs on one store can start on different items."""
+    from egomine.engine.store import ensure_dir, store_write_error
+
     runs = Path(store_root) / "runs"
-    runs.mkdir(parents=True, exist_ok=True)
+    ensure_dir(runs)
     me = runs / f"{socket.gethostname()}-{os.getpid()}"
-    me.write_text(f"{time.time():.6f}")
+    try:
+        me.write_text(f"{time.time():.6f}")
+    except OSError as e:
+        raise store_write_error(me, e) from None
     try:
         live = []
         for e in runs.iterdir():

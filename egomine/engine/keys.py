@@ -50,3 +50,18 @@ def stage_key(
         "upstream": upstream,
     }
     return sha256_hex(canonical_json(material))
+
+
+class KeyTemplate:
+    """``stage_key`` for one stage, with its fixed part (name, version, params, backends) serialised
+    once: only the item id and the upstream keys vary per item. Gives exactly ``stage_key``'s value
+    (the canonical JSON's keys are sorted: backends, item, params, stage, upstream, version)."""
+
+    def __init__(self, stage: str, version: int, params: dict[str, Any], backends: dict[str, Any]):
+        self._head = b'{"backends":' + canonical_json(backends) + b',"item":'
+        self._mid = b',"params":' + canonical_json(params) + b',"stage":' + canonical_json(stage) + b',"upstream":'
+        self._tail = b',"version":' + canonical_json(version) + b"}"
+
+    def key(self, item_id: str, upstream: dict[str, str]) -> str:
+        up = json.dumps(upstream, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
+        return hashlib.sha256(self._head + canonical_json(item_id) + self._mid + up + self._tail).hexdigest()

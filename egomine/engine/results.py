@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from egomine.engine.context import Item, RunContext, StageResult
-from egomine.engine.runner import _key, item_upstream, items_from, key_material, run_dataset_stage
+from egomine.engine.runner import item_key, items_from, run_dataset_stage
 from egomine.engine.stage import StageSpec, discover, topological_order
 from egomine.manifest import Manifest
 
@@ -17,8 +17,7 @@ def item_keys(run: RunContext, item: Item, order: list[str] | None = None) -> di
     """The key each item stage of ``order`` has for ``item`` under the manifest now (nothing is run)."""
     keys: dict[str, str] = {}
     for name in order or item_order(run.specs):
-        spec = run.specs[name]
-        keys[name] = _key(key_material(run, spec, item.id, item_upstream(run, spec, item, keys)))
+        keys[name] = item_key(run, run.specs[name], item, keys)[0]
     return keys
 
 

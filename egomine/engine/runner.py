@@ -8,6 +8,7 @@ lies downstream. Items are independent, which is what the executors parallelise.
 from __future__ import annotations
 
 import fnmatch
+import json
 import logging
 import time
 import traceback
@@ -20,16 +21,21 @@ from typing import Any
 from egomine.engine.context import DATASET_ITEM, Item, RunContext, StageContext, StageResult, check_item_id
 from egomine.engine.keys import canonical_json, sha256_hex, stage_key
 from egomine.engine.outcome import Outcome, StageSkip, jsonable
+from egomine.engine.recindex import RecordIndex
 from egomine.engine.stage import StageSpec, discover, topological_order
-from egomine.engine.store import CorruptObjectError, ResultRecord
+from egomine.engine.store import CorruptObjectError, ResultRecord, Token
 from egomine.errors import EgomineError, ManifestError
 from egomine.manifest import Manifest
 
 log = logging.getLogger(__name__)
 
 
-class RunAborted(RuntimeError):
+class RunAborted(EgomineError, RuntimeError):
     """--fail-fast stopped the run at a failed item."""
+
+
+# What one stage of one item ended as: (stage, status, reason, cached, key, token of its record file).
+Event = tuple[str, str, "str | None", bool, str, "Token | None"]
 
 
 @dataclass
@@ -54,13 +60,34 @@ class RunSummary:
     items: int = 0
     seconds: float = 0.0
 
-    # (stage, item) -> result key of this run, for the stages' finalize hooks.
+    # (stage, item) -> result key and status of this run, for the stages' finalize hooks.
     keys: dict[tuple[str, str], str] = field(default_factory=dict)
+    status: dict[tuple[str, str], str] = field(default_factory=dict)
+    targets: list[str] = field(default_factory=list)
+    # The dataset stage's record (None if it did not run) and the input-file problems it holds.
+    dataset_record: ResultRecord | None = None
+    problems: list[str] = field(default_factory=list)
+    dispatched: int = 0  # items sent to the executor (the others were all cached, checked in the parent)
 
-    def merge(self, item_id: str, events: Iterable[tuple[str, str, str | None, bool, str]]) -> None:
-        for stage, status, reason, cached, key in events:
+    def merge(self, item_id: str, events: Iterable[Event]) -> None:
+        for stage, status, reason, cached, key, *_ in events:
             self.stages[stage].add(status, reason, cached)
             self.keys[(stage, item_id)] = key
+            self.status[(stage, item_id)] = status
+
+    def failed(self) -> list[tuple[str, str]]:
+        """(stage, item) of every failed result, in item order; the dataset stage's as (stage, "")."""
+        out = [(s, i) for (s, i), st in sorted(self.status.items(), key=lambda kv: kv[0][1]) if st == "failed"]
+        if self.dataset_record is not None and self.dataset_record.status == "failed":
+            out.insert(0, (self.dataset_record.stage, ""))
+        return out
+
+    def produced(self) -> int:
+        """How many results of the target stages are ok (the dataset stage: its items)."""
+        n = sum(1 for (s, _), st in self.status.items() if st == "ok" and s in self.targets)
+        if self.dataset_record is not None and self.dataset_record.stage in self.targets:
+            n += self.items if self.dataset_record.status == "ok" else 0
+        return n
 
     @property
     def executed(self) -> int:
@@ -95,21 +122,34 @@ def _key(m: dict[str, Any]) -> str:
     return stage_key(m["stage"], m["version"], m["params"], m["backends"], m["item"], m["upstream"])
 
 
-def item_upstream(run: RunContext, spec: StageSpec, item: Item, keys: dict[str, str]) -> dict[str, str]:
-    up = {"item": item.hash}
-    video = item.data.get("video_id")
-    if video:
-        # The video's data and how the dataset reads it (thresholds, sources), not where it lies.
+def video_data_hash(run: RunContext, video: str) -> str:
+    """The hash of a video's data and how the dataset reads it (thresholds, sources), not where it
+    lies; computed once per video and run context."""
+    if video not in run.data_hashes:
         cfg = run.manifest.dataset.model_dump(exclude={"root"})
         try:
             files = run.dataset.fingerprint(video)
         except EgomineError as e:
             # An unreadable video fails its items (the stage meets the same error), not the whole run.
             files = {"unreadable": type(e).__name__}
-        up["data"] = sha256_hex(canonical_json({"files": files, "config": cfg}))
+        run.data_hashes[video] = sha256_hex(canonical_json({"files": files, "config": cfg}))
+    return run.data_hashes[video]
+
+
+def item_upstream(run: RunContext, spec: StageSpec, item: Item, keys: dict[str, str]) -> dict[str, str]:
+    up = {"item": item.hash}
+    video = item.data.get("video_id")
+    if video:
+        up["data"] = video_data_hash(run, video)
     for name in spec.inputs:
         up[name] = keys[name]
     return up
+
+
+def item_key(run: RunContext, spec: StageSpec, item: Item, keys: dict[str, str]) -> tuple[str, dict[str, str]]:
+    """The key of ``spec`` for ``item`` given its upstream keys, and the upstream part of it."""
+    up = item_upstream(run, spec, item, keys)
+    return run.key_template(spec.name).key(item.id, up), up
 
 
 # -- executing one stage -----------------------------------------------------------------------
@@ -130,7 +170,7 @@ def _execute(run: RunContext, ctx: StageContext) -> tuple[Outcome | None, str | 
 
 
 def _commit(run: RunContext, spec: StageSpec, item_id: str, key: str, material: dict, out: Outcome | None,
-            message: str | None, seconds: float) -> ResultRecord:
+            message: str | None, seconds: float) -> tuple[ResultRecord, Token]:
     outputs: dict[str, str] = {}
     if out is not None and out.status == "ok":
         # Objects first, record last: a crash in between leaves nothing that reads as done.
@@ -144,8 +184,7 @@ def _commit(run: RunContext, spec: StageSpec, item_id: str, key: str, material: 
         numbers={} if out is None else jsonable(out.numbers),
         outputs=outputs, message=message, seconds=round(seconds, 4), material=material,
     )
-    run.store.write_record(rec)
-    return rec
+    return rec, run.store.write_record(rec)
 
 
 def run_dataset_stage(run: RunContext, spec: StageSpec, force: bool = False) -> tuple[ResultRecord, bool]:
@@ -162,17 +201,17 @@ def run_dataset_stage(run: RunContext, spec: StageSpec, force: bool = False) -> 
     ctx = StageContext(run, spec, None, key, params)
     t0 = time.perf_counter()
     out, message = _execute(run, ctx)
-    return _commit(run, spec, DATASET_ITEM, key, material, out, message, time.perf_counter() - t0), False
+    return _commit(run, spec, DATASET_ITEM, key, material, out, message, time.perf_counter() - t0)[0], False
 
 
-def _retry(rec: ResultRecord, spec: StageSpec, results: dict[str, StageResult]) -> bool:
+def _retry(status: str, reason: str | None, spec: StageSpec, ok: dict[str, bool]) -> bool:
     """Whether a stored record is recomputed rather than reused: failures (exceptions: a bug since
     fixed, a file since restored, memory) are retried by every run, and so is an ``upstream_not_ok``
-    skip whose inputs are all ok now (its upstream was retried). Skips for reasons of the data stay."""
-    if rec.status == "failed":
+    skip whose inputs are all ok now (its upstream was retried). Skips for reasons of the data stay.
+    ``ok`` says, per upstream stage, whether its result is ok."""
+    if status == "failed":
         return True
-    return rec.reason == "upstream_not_ok" and all(
-        results[i].ok for i in spec.inputs if i not in spec.optional and i in results)
+    return reason == "upstream_not_ok" and all(ok[i] for i in spec.inputs if i not in spec.optional and i in ok)
 
 
 def items_from(run: RunContext, rec: ResultRecord) -> list[Item]:
@@ -195,16 +234,16 @@ def process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
 
 
 def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
-                  fail_fast: bool) -> list[tuple[str, str, str | None, bool, str]]:
+                  fail_fast: bool) -> list[Event]:
     keys: dict[str, str] = {}
     results: dict[str, StageResult] = {}
-    events = []
+    events: list[Event] = []
     for name in plan:
         spec = run.specs[name]
-        material = key_material(run, spec, item.id, item_upstream(run, spec, item, keys))
-        key = keys[name] = _key(material)
-        rec = None if name in force else run.store.read_record(name, key)
-        if rec is not None and _retry(rec, spec, results):
+        key, upstream = item_key(run, spec, item, keys)
+        keys[name] = key
+        rec, token = (None, None) if name in force else run.store.read_record_token(name, key)
+        if rec is not None and _retry(rec.status, rec.reason, spec, {i: r.ok for i, r in results.items()}):
             rec = None
         cached = rec is not None
         if cached:
@@ -219,7 +258,8 @@ def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
             else:
                 ctx = StageContext(run, spec, item, key, run.params(name), {i: results[i] for i in spec.inputs})
                 out, message = _execute(run, ctx)
-            rec = _commit(run, spec, item.id, key, material, out, message, time.perf_counter() - t0)
+            material = key_material(run, spec, item.id, upstream)
+            rec, token = _commit(run, spec, item.id, key, material, out, message, time.perf_counter() - t0)
             if rec.status == "skipped" and rec.reason != "upstream_not_ok":
                 log.info("%s %s skipped: %s %s", name, item.id, rec.reason, rec.numbers)
             elif rec.status == "failed":
@@ -227,7 +267,37 @@ def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
                 if fail_fast:
                     raise RunAborted(f"{name} failed on {item.id}: {rec.message}")
         results[name] = StageResult(run.store, rec)
-        events.append((name, rec.status, rec.reason, cached, key))
+        events.append((name, rec.status, rec.reason, cached, key, token))
+    return events
+
+
+def cached_events(run: RunContext, index: RecordIndex, item: Item, plan: list[str],
+                  force: set[str]) -> list[Event] | None:
+    """The item's events if every stage of ``plan`` is a cache hit that stays (checked in this
+    process: the record index, else the record file), or None when something must run."""
+    keys: dict[str, str] = {}
+    ok: dict[str, bool] = {}
+    events: list[Event] = []
+    for name in plan:
+        if name in force:
+            return None
+        spec = run.specs[name]
+        key = keys[name] = item_key(run, spec, item, keys)[0]
+        hit = index.lookup(name, key)
+        token = None
+        if hit is None:
+            rec, token = run.store.read_record_token(name, key)
+            if rec is None:
+                return None
+            hit = rec.status, rec.reason
+            index.learn(name, key, rec.status, rec.reason, token)
+            if not _retry(*hit, spec, ok):
+                # Read from its file: perhaps written by a run killed before it moved the pointer.
+                run.store.point_latest(name, item.id, key)
+        if _retry(*hit, spec, ok):
+            return None
+        ok[name] = hit[0] == "ok"
+        events.append((name, hit[0], hit[1], True, key, token))
     return events
 
 
@@ -245,7 +315,7 @@ def validate_stage_config(run: RunContext) -> None:
             raise ManifestError(f"stages.{name}", f"unknown stage; known: {', '.join(sorted(run.specs))}",
                                 run.manifest.path)
     for name in run.specs:
-        run.params(name)
+        run.params(name)  # types and ranges (egomine.engine.params)
         run.backend_identities(name)
 
 
@@ -275,7 +345,11 @@ def run_pipeline(
     progress: bool = True,
     specs: dict[str, StageSpec] | None = None,
 ) -> RunSummary:
-    """Bring ``target`` (and everything it needs) up to date for the manifest's items."""
+    """Bring ``target`` (and everything it needs) up to date for the manifest's items.
+
+    Every item is first checked here, in this process, against the record index (one pass, no
+    stage run, no model loaded): only items with something to compute go to the executor, so a
+    run with everything cached starts no worker process."""
     t0 = time.perf_counter()
     specs = specs or discover()
     run = RunContext(manifest, specs)
@@ -283,45 +357,118 @@ def run_pipeline(
     validate_stage_config(run)
     targets = {target} if isinstance(target, str) else set(target)
     forced = targets if force else set()
-    summary = RunSummary()
+    summary = RunSummary(targets=sorted(targets))
     item_list: list[Item] = []
     for name in dataset_stages:
         rec, cached = run_dataset_stage(run, specs[name], force=name in forced)
         summary.stages[name].add(rec.status, rec.reason, cached)
+        summary.dataset_record = rec
         if rec.status == "failed":
             log.error("%s failed: %s", name, rec.message)
             if fail_fast:
                 raise RunAborted(f"{name} failed: {rec.message}")
         item_list = items_from(run, rec)
+        if rec.status == "ok":
+            summary.problems = [str(p) for p in StageResult(run.store, rec).data.get("problems", [])]
     chosen = select_items(item_list, items)
     summary.items = len(chosen)
-    if item_stages and chosen:
-        from egomine.engine.executors import make_executor, registered_run, spread
+    index = RecordIndex(run.store).load()
+    pending: list[Item] = []
+    if item_stages:
+        for it in chosen:
+            events = cached_events(run, index, it, item_stages, forced)
+            if events is None:
+                pending.append(it)
+            else:
+                summary.merge(it.id, events)
+    summary.dispatched = len(pending)
+    try:
+        if pending:
+            from egomine.engine.executors import make_executor, registered_run, spread
 
-        ex = make_executor(executor or manifest.executor.kind, workers or manifest.executor.workers,
-                           manifest.executor.address)
-        with registered_run(run.store.root) as (rank, runs):
-            order = spread(chosen, rank, runs)  # concurrent runs on one store start apart
-            for item_id, events in ex.map_items(run, order, item_stages, forced, fail_fast, progress):
-                summary.merge(item_id, events)
+            ex = make_executor(executor or manifest.executor.kind, workers or manifest.executor.workers,
+                               manifest.executor.address)
+            with registered_run(run.store.root) as (rank, runs):
+                order = spread(pending, rank, runs)  # concurrent runs on one store start apart
+                for item_id, events in ex.map_items(run, order, item_stages, forced, fail_fast, progress):
+                    summary.merge(item_id, events)
+                    for stage, status, reason, _, key, token in events:
+                        index.learn(stage, key, status, reason, token)
+    finally:
+        index.flush()  # what this run learned, also when it stops early
     for attempt in range(len(chosen) + 1):
         try:
-            _finalize(run, item_stages, chosen, summary)
+            _finalize(run, index, item_stages, item_list, summary)
             break
         except CorruptObjectError as e:
             if attempt == len(chosen):
                 raise
             # The object is removed: re-processing (all cached but the record naming it) repairs it.
             log.warning("finalize: %s", e)
+            index = RecordIndex(run.store)  # rows may name the removed object: read the records
             for it in chosen:
                 process_item(run, it, item_stages, set(), fail_fast)
     summary.seconds = time.perf_counter() - t0
     return summary
 
 
-def _finalize(run: RunContext, item_stages: list[str], chosen: list[Item], summary: RunSummary) -> None:
+def current_record(run: RunContext, index: RecordIndex, stage: str, key: str) -> tuple[str, str | None] | None:
+    """(status, reason) of the record ``stage/key`` from the index, else from its file; None if missing."""
+    hit = index.lookup(stage, key)
+    if hit is None:
+        rec, token = run.store.read_record_token(stage, key)
+        if rec is None:
+            return None
+        hit = rec.status, rec.reason
+        index.learn(stage, key, rec.status, rec.reason, token)
+    return hit
+
+
+def _finalize(run: RunContext, index: RecordIndex, item_stages: list[str], all_items: list[Item],
+              summary: RunSummary) -> None:
+    """Call each stage's finalize with every item's current record of it, whatever ``--items``
+    selected (the shard index is the union of all items' shards); skipped when nothing it reads
+    or writes changed since the last time (the memo in ``index/finalize/``)."""
     for name in item_stages:
-        if run.specs[name].finalize is not None:
-            records = [(it, run.store.read_record(name, summary.keys[(name, it.id)])) for it in chosen
-                       if (name, it.id) in summary.keys]
-            run.specs[name].finalize(run, records)
+        spec = run.specs[name]
+        if spec.finalize is None:
+            continue
+        current: list[tuple[Item, str, str | None]] = []  # item, key, status (None: no record)
+        for it in all_items:
+            key = summary.keys.get((name, it.id))
+            if key is not None:
+                current.append((it, key, summary.status[(name, it.id)]))
+                continue
+            keys: dict[str, str] = {}
+            for stage in item_stages:
+                keys[stage] = item_key(run, run.specs[stage], it, keys)[0]
+                if stage == name:
+                    break
+            hit = current_record(run, index, name, keys[name])
+            current.append((it, keys[name], hit[0] if hit else None))
+        memo = sha256_hex(canonical_json({
+            "stage": name, "version": spec.version, "params": dict(run.params(name)),
+            "backends": run.backend_identities(name), "manifest": run.manifest.name,
+            "records": [[it.id, key, status] for it, key, status in current]}))
+        memo_path = run.store.root / "index" / "finalize" / f"{name}.{run.manifest.name}.json"
+        if _memo_matches(run, memo_path, memo):
+            continue
+        records = [(it, run.store.read_record(name, key) if status is not None else None)
+                   for it, key, status in current]
+        spec.finalize(run, records)
+        _write_memo(run, memo_path, memo)
+        index.flush()
+
+
+def _memo_matches(run: RunContext, path: Path, memo: str) -> bool:
+    try:
+        doc = json.loads(path.read_bytes())
+    except (OSError, ValueError):
+        return False
+    return isinstance(doc, dict) and doc.get("memo") == memo and doc.get("outputs") == run.store.output_listing()
+
+
+def _write_memo(run: RunContext, path: Path, memo: str) -> None:
+    from egomine.engine.store import atomic_write
+
+    atomic_write(path, json.dumps({"memo": memo, "outputs": run.store.output_listing()}).encode(), durable=False)

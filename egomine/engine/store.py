@@ -5,25 +5,32 @@ Layout under the store root::
     objects/ab/abcdef...        immutable bytes named by their sha256
     records/<stage>/ab/<key>.json   one result record per stage key
     latest/<stage>/<item>.json      the key most recently written for (stage, item): "stale" detection
+    index/records/seg-*.json        the record index: a cache of the records' status (engine.recindex)
+    shards/                         what the shard stage's finalize writes (verified by ``scrub``)
     decisions/                      review decisions (records of their own, see egomine.qa)
 
 Every write goes to a unique temporary file in the destination folder, is flushed and fsynced,
 then renamed into place, so a reader sees either nothing or the whole file. A record is written
-only after every object it names exists. Unreadable records are misses, not crashes.
+only after every object it names exists. Unreadable records are misses, not crashes. Files are
+created with the mode the umask gives (``0o666 & ~umask``), so a group-shared store stays
+readable by the group. A write that fails (disk full, read-only store) raises ``StoreError``
+naming the path, and leaves no partial file behind.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import logging
 import os
 import tempfile
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from egomine.engine.keys import canonical_json, sha256_hex
-from egomine.errors import EgomineError
+from egomine.errors import EgomineError, StoreError
 
 log = logging.getLogger(__name__)
 
@@ -34,23 +41,72 @@ class CorruptObjectError(EgomineError, OSError):
     """A store object whose bytes do not match its name (it has been removed when this is raised)."""
 
 
-def atomic_write(path: Path, data: bytes, *, durable: bool = True) -> None:
-    """Write ``data`` to ``path`` so that no reader ever sees a partial file; ``durable`` also
-    fsyncs it, so that it survives a power loss, not only a killed process."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
+_MODE: list[int] = []
+
+
+def file_mode() -> int:
+    """``0o666`` less the process umask (read once): the mode ``open()`` would give a new file."""
+    if not _MODE:
+        umask = os.umask(0o022)
+        os.umask(umask)
+        _MODE.append(0o666 & ~umask)
+    return _MODE[0]
+
+
+def store_write_error(path: Path, e: OSError) -> StoreError:
+    """A ``StoreError`` naming ``path`` and what the user can do about ``e``."""
+    why = e.strerror or str(e)
+    if e.errno in (errno.ENOSPC, errno.EDQUOT):
+        hint = "the disk is full: free space and re-run (finished results are kept)"
+    elif e.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        hint = "the store is not writable: a read-only store can only be re-run with every result cached"
+    elif e.errno in (errno.ENOTDIR, errno.EEXIST):
+        hint = "a file stands where the store needs a folder"
+    else:
+        hint = "the store cannot be written"
+    return StoreError(f"{path}: {why} ({hint})")
+
+
+def ensure_dir(path: Path) -> None:
     try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise store_write_error(path, e) from None
+
+
+Token = tuple[int, int, int]  # (inode, mtime_ns, size) of a file: changes whenever the file does
+
+
+def token_of(st: os.stat_result) -> Token:
+    return (st.st_ino, st.st_mtime_ns, st.st_size)
+
+
+def atomic_write(path: Path, data: bytes, *, durable: bool = True) -> Token:
+    """Write ``data`` to ``path`` so that no reader ever sees a partial file; ``durable`` also
+    fsyncs it, so that it survives a power loss, not only a killed process. Returns the written
+    file's token (the record index validates its rows by it). Failures raise ``StoreError``."""
+    path = Path(path)
+    ensure_dir(path.parent)
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
         with os.fdopen(fd, "wb") as fh:
+            os.fchmod(fh.fileno(), file_mode())  # mkstemp creates 0600: a shared store must stay readable
             fh.write(data)
             fh.flush()
             if durable:
                 os.fsync(fh.fileno())
+            token = token_of(os.fstat(fh.fileno()))
         os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        return token
+    except BaseException as e:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+        if isinstance(e, OSError) and not isinstance(e, StoreError):
+            raise store_write_error(path, e) from None
         raise
 
 
@@ -82,9 +138,13 @@ class ResultRecord:
 class Store:
     def __init__(self, root: str | Path):
         self.root = Path(root)
+        if self.root.exists() and not self.root.is_dir():
+            raise StoreError(f"{self.root}: the store path is a file, not a folder (set `store:` in the manifest)")
         self.objects = self.root / "objects"
         self.records = self.root / "records"
         self.latest_dir = self.root / "latest"
+        self.shards = self.root / "shards"
+        self.index_dir = self.root / "index" / "records"
 
     # -- objects -------------------------------------------------------------------------
     def object_path(self, digest: str) -> Path:
@@ -106,20 +166,24 @@ class Store:
 
     def get_bytes(self, digest: str, *, verify: bool = True) -> bytes:
         path = self.object_path(digest)
-        data = path.read_bytes()
+        try:
+            data = path.read_bytes()
+        except FileNotFoundError:
+            self.invalidate_index()
+            raise CorruptObjectError(f"store object {path} is missing; its stage recomputes it") from None
         if verify and sha256_hex(data) != digest:
             # Removed, so every record naming it reads as missing and its stage recomputes it.
             path.unlink(missing_ok=True)
+            self.invalidate_index()
             raise CorruptObjectError(f"store object {path} was corrupt (content hash mismatch) and is removed; "
                                      "its stage recomputes it")
         return data
 
     def scrub(self, tmp_age_s: float = 3600.0) -> dict[str, int]:
-        """Remove objects whose bytes do not match their names (the next run recomputes them) and
-        temporary files of killed writers older than ``tmp_age_s`` (younger ones may be in flight)."""
-        import time
-
-        bad = tmp = checked = 0
+        """Remove objects and shards whose bytes do not match their names (the next run recomputes
+        or rewrites them) and temporary files of killed writers older than ``tmp_age_s`` (younger
+        ones may be in flight). Anything removed also drops the record index (a cache)."""
+        bad = tmp = checked = shards = bad_shards = 0
         for path in sorted(p for p in self.root.rglob("*") if p.is_file()):
             if path.name.startswith(".tmp-"):
                 if time.time() - path.stat().st_mtime > tmp_age_s:
@@ -131,7 +195,48 @@ class Store:
                     log.warning("removing corrupt store object %s", path)
                     path.unlink(missing_ok=True)
                     bad += 1
-        return {"objects": checked, "corrupt_removed": bad, "tmp_removed": tmp}
+            elif path.parent == self.shards and path.suffix == ".mcap":
+                shards += 1
+                if sha256_hex(path.read_bytes()) != path.stem:
+                    log.warning("removing corrupt shard %s (the next `egomine run shard` rewrites it)", path)
+                    path.unlink(missing_ok=True)
+                    bad_shards += 1
+        if bad or bad_shards:
+            self.invalidate_index()
+        return {"objects": checked, "corrupt_removed": bad, "shards": shards, "corrupt_shards_removed": bad_shards,
+                "tmp_removed": tmp}
+
+    # Folders the engine itself keeps; everything else under the root is what finalize hooks write.
+    ENGINE_DIRS = frozenset({"objects", "records", "latest", "index", "runs", "decisions"})
+
+    def output_listing(self) -> list[list]:
+        """(path, size, mtime_ns) of every file finalize hooks wrote (``shards/``...): a changed,
+        removed or added file makes the next run finalize again."""
+        out = []
+        try:
+            tops = [e for e in os.scandir(self.root) if e.is_dir() and e.name not in self.ENGINE_DIRS]
+        except OSError:
+            return out
+        for top in tops:
+            for dirpath, _, files in os.walk(top.path):
+                for f in files:
+                    if f.startswith(".tmp-"):
+                        continue
+                    p = os.path.join(dirpath, f)
+                    try:
+                        st = os.stat(p)
+                    except OSError:
+                        continue
+                    out.append([os.path.relpath(p, self.root), st.st_size, st.st_mtime_ns])
+        return sorted(out)
+
+    def invalidate_index(self) -> None:
+        """Drop the record index (a cache of the records): the next run reads the records themselves."""
+        try:
+            for p in self.index_dir.glob("seg-*"):
+                p.unlink(missing_ok=True)
+        except OSError as e:  # a read-only store: nothing was removed, so nothing can be stale either
+            log.debug("record index not dropped: %s", e)
 
     def get_json(self, digest: str) -> Any:
         return json.loads(self.get_bytes(digest))
@@ -143,12 +248,14 @@ class Store:
     def latest_path(self, stage: str, item: str) -> Path:
         return self.latest_dir / stage / f"{item}.json"
 
-    def write_record(self, rec: ResultRecord) -> None:
+    def write_record(self, rec: ResultRecord) -> Token:
+        """Write ``rec`` (after its objects) and point ``latest`` at it; returns the file's token."""
         missing = [n for n, h in rec.outputs.items() if not self.has(h)]
         if missing:
             raise RuntimeError(f"record {rec.stage}/{rec.key} names missing objects {missing}")
-        atomic_write(self.record_path(rec.stage, rec.key), rec.to_json())
+        token = atomic_write(self.record_path(rec.stage, rec.key), rec.to_json())
         self.point_latest(rec.stage, rec.item, rec.key)
+        return token
 
     def point_latest(self, stage: str, item: str, key: str) -> None:
         """Make ``key`` the latest for (stage, item) if it is not: a run killed between a record and
@@ -157,19 +264,25 @@ class Store:
             atomic_write(self.latest_path(stage, item), json.dumps({"key": key}).encode())
 
     def read_record(self, stage: str, key: str) -> ResultRecord | None:
+        return self.read_record_token(stage, key)[0]
+
+    def read_record_token(self, stage: str, key: str) -> tuple[ResultRecord | None, Token | None]:
+        """The record (None when missing or corrupt) and the token of the file it was read from."""
         path = self.record_path(stage, key)
         try:
-            data = path.read_bytes()
-        except FileNotFoundError:
-            return None
+            with open(path, "rb") as fh:
+                token = token_of(os.fstat(fh.fileno()))
+                data = fh.read()
+        except (FileNotFoundError, NotADirectoryError):
+            return None, None
         try:
             rec = ResultRecord.from_json(data)
             if rec.key != key or any(not self.has(h) for h in rec.outputs.values()):
                 raise ValueError("record does not match its key or lacks objects")
-            return rec
+            return rec, token
         except (ValueError, TypeError, KeyError) as e:
             log.warning("corrupt record %s treated as missing: %s", path, e)
-            return None
+            return None, None
 
     def latest_key(self, stage: str, item: str) -> str | None:
         try:

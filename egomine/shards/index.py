@@ -151,5 +151,30 @@ def write_indexed_shards(
 
 
 def run_index_path(store_root: Path, manifest_name: str) -> Path:
-    """Where a manifest's runs keep their shards' index: ``<store>/shards/index-<name>.json``."""
-    return Path(store_root) / "shards" / f"index-{manifest_name}.json"
+    """Where a manifest's runs keep their shards' index: ``<store>/shards/index-<name>.json``.
+    A name with a separator or ``..`` is refused (it would write outside the store)."""
+    from egomine.manifest import check_name
+
+    return Path(store_root) / "shards" / f"index-{check_name(manifest_name)}.json"
+
+
+def damaged_shards(index_path: Path) -> list[tuple[str, str]]:
+    """(shard file name, why) for every shard the index at ``index_path`` lists that is missing or
+    does not hold the bytes its name says; a missing index lists nothing."""
+    from egomine.shards.mcap_io import shard_damage
+
+    index_path = Path(index_path)
+    if not index_path.is_file():
+        return []
+    try:
+        index = ShardIndex.load(index_path)
+    except InputError as e:
+        return [(index_path.name, e.reason)]
+    out = []
+    for s in index.shards:
+        why = shard_damage(index_path.parent / s.name)
+        if why is None and s.sha256 != Path(s.name).stem:
+            why = "named differently from its hash in the index"
+        if why is not None:
+            out.append((s.name, why))
+    return out

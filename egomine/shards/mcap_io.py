@@ -28,7 +28,7 @@ from mcap.writer import CompressionType, Writer
 
 from egomine.engine.keys import canonical_json, sha256_hex
 from egomine.engine.store import atomic_write
-from egomine.errors import InputError
+from egomine.errors import InputError, StoreError
 from egomine.shards.sample import Sample, image_format, load_meta, meta_json
 
 LIBRARY = "egomine-shards/1"
@@ -149,8 +149,13 @@ def write_shards(samples: Iterable[Sample], out_dir: Path, *, samples_per_shard:
         data = encode_shard(batch)
         sha = sha256_hex(data)
         path = out_dir / f"{sha}.mcap"
-        if not path.exists():  # content-addressed: an existing file already holds these bytes
+        # Content-addressed: an existing file is kept only if it holds these bytes; a damaged one
+        # is rewritten, and what is written is read back and checked.
+        if shard_damage(path, len(data)) is not None:
             atomic_write(path, data)
+            why = shard_damage(path, len(data))
+            if why is not None:
+                raise StoreError(f"{path}: shard read back {why} after writing (a failing disk?)")
         infos.append(ShardInfo(path, sha, [s.sample_id for s in batch]))
         batch.clear()
 
@@ -164,6 +169,22 @@ def write_shards(samples: Iterable[Sample], out_dir: Path, *, samples_per_shard:
     if batch:
         flush()
     return infos
+
+
+def shard_damage(path: Path, size: int | None = None) -> str | None:
+    """Why the shard file at ``path`` does not hold the bytes its name says (None: it does)."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except FileNotFoundError:
+        return "missing"
+    except OSError as e:
+        return f"unreadable ({e.strerror or e})"
+    if size is not None and len(data) != size:
+        return f"with {len(data)} bytes instead of {size}"
+    if sha256_hex(data) != Path(path).stem:
+        return "corrupt (content hash mismatch)"
+    return None
 
 
 class ShardReader:
