@@ -1,39 +1,36 @@
-"""clips: pick take-a-tool narrations and pair each with the nearest following use of that tool.
+"""clips: pick take-a-tool narrations and pair each with the use that happens while the tool is held.
 
 Reads the dataset's narration files once and indexes them per video (sorted by start frame), so
-pairing is a forward scan from each take, never a rescan of the whole table per video.
+pairing is a forward scan from each take (``egomine.mining.pairing``): the holding ends at a put
+down, put away, wash or dry of the tool, or a new take of its class; the first later narration in
+that interval whose verb fits the tool as instrument (``egomine/data/tool_use_verbs.csv``) is the use,
+named or not ("take knife" ... "cut onion"). Each item carries the decision and why in
+``item["pairing"]``; ``egomine clips --explain`` and ``egomine run clips -v`` print them.
 """
 
 from __future__ import annotations
 
+import logging
+
 from egomine import vocab
 from egomine.engine.outcome import Outcome, ok
+from egomine.mining.pairing import Pairer, pair_video
 from egomine.types import Narration
 
 NAME = "clips"
-VERSION = 2
+VERSION = 3
 SCOPE = "dataset"
 INPUTS = ()
 PARAMS = {
     "max_use_gap_s": 120.0,  # seconds from a take's start to its paired use's start
-    "tools": list(vocab.TOOLS),  # tool classes to mine
+    "tools": list(vocab.TOOLS),  # tool classes to mine (extra_tools are mined as well)
+    "extra_tools": [],  # rows like egomine/data/tools.csv: {tool, nouns, affordance}
+    "extra_use_verbs": [],  # rows like egomine/data/tool_use_verbs.csv: {verb, instances, tools, ...}
 }
+CODES = ("paired", "ended_by_release", "ended_by_clean", "ended_by_retake", "no_use_within_gap",
+         "no_use_before_end")
 
-
-def _class_key(table, class_id: int, raw: str) -> str:
-    if table is not None:
-        cid = class_id if class_id is not None and class_id >= 0 and class_id in table.keys else table.id_of(raw)
-        if cid is not None:
-            return table.key(cid)
-    return raw.strip().lower()
-
-
-def _nouns(n: Narration, nouns) -> list[str]:
-    out = [_class_key(nouns, n.noun_class, n.noun)]
-    for i, raw in enumerate(n.all_nouns):
-        cid = n.all_noun_classes[i] if i < len(n.all_noun_classes) else -1
-        out.append(_class_key(nouns, cid, raw))
-    return out
+log = logging.getLogger(__name__)
 
 
 def _brief(n: Narration) -> dict:
@@ -50,40 +47,25 @@ def _selected(n: Narration, sel: dict) -> bool:
 
 def run(ctx) -> Outcome:
     table = ctx.dataset.narrations()
-    verbs, nouns = ctx.dataset.verb_classes(), ctx.dataset.noun_classes()
-    sel = ctx.params.select
-    tools = set(ctx.params.tools) & set(sel.get("nouns") or ctx.params.tools)
-    items, unpaired = [], 0
+    p, sel = ctx.params, ctx.params.select
+    voc = vocab.default().extended(p.extra_tools, p.extra_use_verbs)
+    pairer = Pairer(voc, ctx.dataset.verb_classes(), ctx.dataset.noun_classes(), p.max_use_gap_s)
+    tools = (set(p.tools) | {str(t.get("tool", "")).lower() for t in p.extra_tools}) & set(sel.get("nouns") or voc.tools)
+    items = []
     for video_id, rows in sorted(table.by_video().items()):
         rows = [n for n in rows if _selected(n, sel)]
-        for i, take in enumerate(rows):
-            verb = _class_key(verbs, take.verb_class, take.verb)
-            if not (vocab.is_take(verb) or vocab.is_take(take.verb)):
-                continue
-            if sel.get("verbs") and verb not in sel["verbs"] and take.verb not in sel["verbs"]:
-                continue
-            tool = next((t for t in map(vocab.tool_of, _nouns(take, nouns)[:1]) if t), None)
-            if tool is None or tool not in tools:
-                continue
-            use, affordance = None, None
-            for later in rows[i + 1:]:
-                if later.start_sec - take.start_sec > ctx.params.max_use_gap_s:
-                    break
-                uverb = _class_key(verbs, later.verb_class, later.verb)
-                if tool in {vocab.tool_of(x) for x in _nouns(later, nouns)}:
-                    affordance = vocab.use_affordance(uverb, tool) or vocab.use_affordance(later.verb, tool)
-                    if affordance:
-                        use = later
-                        break
-            unpaired += use is None
+        for d in pair_video(pairer, rows, tools, sel.get("verbs")):
+            take, use = d.take, d.use
+            log.info("%s take of %s: %s", take.narration_id, d.tool, d.why)
             item = {
                 "id": take.narration_id,
                 "video_id": video_id,
                 "participant_id": take.participant_id,
-                "tool": tool,
-                "affordance": affordance or vocab.TOOL_AFFORDANCE[tool],
+                "tool": d.tool,
+                "affordance": d.affordance(voc),
                 "take": _brief(take),
                 "use": _brief(use) if use else None,
+                "pairing": d.record(),
             }
             # Human-checked contact / pre-contact frames (Ego4D FHO), where the dataset has them.
             for which, n in (("take", take), ("use", use)):
@@ -93,5 +75,7 @@ def run(ctx) -> Outcome:
             items.append(item)
     if sel.get("max_items"):
         items = items[: sel["max_items"]]
+    counts = {c: sum(it["pairing"]["code"] == c for it in items) for c in CODES}
     return ok({"items": items, "problems": [str(p) for p in table.problems]},
-              items=len(items), without_use=unpaired, narration_problems=len(table.problems))
+              items=len(items), without_use=sum(it["use"] is None for it in items),
+              narration_problems=len(table.problems), **counts)

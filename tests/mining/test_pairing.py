@@ -1,0 +1,215 @@
+"""Pairing a take with the use that happens while the tool is held (egomine.mining.pairing)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from egomine import vocab
+from egomine.errors import EgomineError, InputError
+from egomine.io.ego4d import read_ego4d_narrations
+from egomine.io.epic import ClassTable, read_classes, read_narrations
+from egomine.mining.pairing import Pairer, format_decisions, pair_video
+from egomine.types import Narration
+
+REPO = Path(__file__).resolve().parents[2]
+EPIC = REPO / ".." / "shared" / "formats" / "epic100"
+LABELS = Path(__file__).parent / "data" / "epic_val_pairing_labels.csv"
+RELEASE_CLASSES = {1, 5, 13, 59}  # EPIC-100 put, insert, throw, drop
+
+# A few EPIC-100 classes (real ids and keys), enough to resolve the rows below as a class file does.
+VERBS = ClassTable({0: "take", 1: "put", 2: "wash", 7: "cut", 9: "pour", 10: "mix", 3: "open"},
+                   {0: ["pick-up", "grab"], 1: ["put-down", "place"], 2: ["rinse"], 7: ["slice", "chop"],
+                    9: ["pour-into"], 10: ["stir"], 3: []}, dict.fromkeys((0, 1, 2, 3, 7, 9, 10), ""))
+NOUNS = ClassTable({1: "spoon", 4: "knife", 5: "pan", 13: "cup", 20: "spatula", 27: "water", 44: "kettle"},
+                   {1: ["teaspoon", "spoon:wooden"], 4: [], 5: ["saucepan", "pan:frying"], 13: ["mug"],
+                    20: [], 27: [], 44: []}, dict.fromkeys((1, 4, 5, 13, 20, 27, 44), ""))
+
+
+def rows(*specs) -> list[Narration]:
+    """Narrations of one video from (seconds, text, verb, nouns...) tuples; ids V_0, V_1, ..."""
+    out = []
+    for i, (t, text, verb, *nouns) in enumerate(specs):
+        out.append(Narration(narration_id=f"V_{i}", video_id="V", participant_id="P", start_frame=int(t * 50) + 1,
+                             stop_frame=int(t * 50) + 40, start_sec=float(t), stop_sec=t + 0.8, narration=text,
+                             verb=verb, verb_class=-1, noun=nouns[0] if nouns else "", noun_class=-1,
+                             all_nouns=tuple(nouns)))
+    return out
+
+
+def decide(rs, *, classes: bool = False, gap: float = 120.0, voc=None):
+    pairer = Pairer(voc or vocab.default(), VERBS if classes else None, NOUNS if classes else None, gap)
+    return {d.take.narration_id: d for d in pair_video(pairer, rs, set(vocab.TOOLS))}
+
+
+def test_a_use_that_does_not_name_the_tool_pairs():
+    d = decide(rows((0, "take knife", "take", "knife"), (2, "open fridge", "open", "fridge"),
+                    (5, "cut onion", "cut", "onion"), (9, "put down knife", "put-down", "knife")))["V_0"]
+    assert (d.code, d.use.narration_id, d.affordance(vocab.default())) == ("paired", "V_2", "cut")
+    assert d.record()["gap_s"] == 5.0 and "V_2" in d.why
+
+
+def test_a_use_that_names_the_tool_as_instrument_still_pairs():
+    d = decide(rows((0, "pick up spoon", "pick-up", "spoon"), (3, "scoop food with spoon", "scoop", "food", "spoon")))
+    assert d["V_0"].use.narration_id == "V_1" and d["V_0"].affordance(vocab.default()) == "scoop"
+
+
+def test_no_pair_crosses_a_put_down_wash_or_new_take_of_the_tool():
+    for end, code in [((4, "put down spatula", "put-down", "spatula"), "ended_by_release"),
+                      ((4, "put spatula in drawer", "put-in", "spatula", "drawer"), "ended_by_release"),
+                      ((4, "rinse spatula", "rinse", "spatula"), "ended_by_clean"),
+                      ((4, "take spatula", "take", "spatula"), "ended_by_retake")]:
+        d = decide(rows((0, "take spatula", "take", "spatula"), end, (9, "stir food", "stir", "food")))["V_0"]
+        assert (d.code, d.use, d.ended_by.narration_id) == (code, None, "V_1"), end
+
+
+def test_a_put_with_no_object_releases_the_last_thing_taken():
+    # "put them on the plate" after the take ends it; after another take it releases that instead.
+    d = decide(rows((0, "take knife and fork", "take", "knife", "fork"), (3, "put them on the plate", "put-on", "plate"),
+                    (6, "cut bread", "cut", "bread")))
+    assert d["V_0"].code == "ended_by_release"
+    d = decide(rows((0, "take knife", "take", "knife"), (2, "take onion", "take", "onion"),
+                    (3, "put it on board", "put-on", "board"), (6, "cut onion", "cut", "onion")))
+    assert d["V_0"].use.narration_id == "V_3"
+
+
+def test_the_tool_as_target_or_receptacle_is_not_a_use():
+    d = decide(rows((0, "take cup", "take", "cup"), (3, "pour washing up liquid into cup", "pour-into", "liquid", "cup"),
+                    (8, "pour water from cup", "pour", "water", "cup")))["V_0"]
+    assert d.use.narration_id == "V_2" and d.rejected == [("V_1", "tool is the receptacle")]
+    d = decide(rows((0, "take mug", "take", "mug"), (2, "empty mug into sink", "empty", "mug", "sink")))["V_0"]
+    assert d.use.narration_id == "V_1"  # a container's own emptying is its use
+
+
+def test_another_object_of_the_same_class_is_not_the_held_one():
+    # The kettle, taken after the frying pan, is where the water comes from.
+    d = decide(rows((0, "take frying pan", "take", "pan:frying"), (2, "take kettle", "take", "kettle"),
+                    (4, "pour water into saucepan", "pour-into", "water", "saucepan")), classes=True)["V_0"]
+    assert d.use is None and "likelier source" in d.rejected[0][1]
+    d = decide(rows((0, "take wooden spoon", "take", "spoon:wooden"),
+                    (2, "stir soup with teaspoon", "stir", "soup", "teaspoon"),
+                    (4, "stir soup", "stir", "soup")), classes=True)["V_0"]
+    assert d.use.narration_id == "V_2" and d.rejected == [("V_1", "another instrument (teaspoon)")]
+
+
+def test_a_tool_taken_later_that_fits_the_verb_takes_the_use():
+    d = decide(rows((0, "take spoon", "take", "spoon"), (2, "take spatula", "take", "spatula"),
+                    (4, "stir food", "stir", "food")))
+    assert d["V_0"].use is None and d["V_1"].use.narration_id == "V_2"
+    d = decide(rows((0, "take cup", "take", "cup"), (2, "pour water into bowl", "pour-into", "water", "bowl")))
+    assert d["V_0"].use.narration_id == "V_1"  # nothing else in hand: the cup is the source
+
+
+def test_only_uses_within_the_gap_pair():
+    rs = rows((0, "take knife", "take", "knife"), (130, "cut bread", "cut", "bread"))
+    assert decide(rs)["V_0"].code == "no_use_within_gap"
+    assert decide(rs, gap=200.0)["V_0"].use.narration_id == "V_1"
+    assert decide(rows((0, "take knife", "take", "knife")))["V_0"].code == "no_use_before_end"
+
+
+def test_class_files_resolve_raw_verbs_and_nouns():
+    rs = rows((0, "grab mug", "grab", "mug"), (2, "place mug on counter", "place", "mug", "counter"),
+              (4, "pick up teaspoon", "pick-up", "teaspoon"), (6, "chop onion", "chop", "onion"),
+              (8, "stir coffee", "stir", "coffee"))
+    d = decide(rs, classes=True)
+    assert (d["V_0"].tool, d["V_0"].code) == ("cup", "ended_by_release")
+    assert (d["V_2"].tool, d["V_2"].use.narration_id) == ("spoon", "V_4")  # chop does not fit a spoon
+
+
+def test_ego4d_narrations_pair_through_the_same_rule(tmp_path):
+    texts = ["#C C picks a knife from the table", "#C C opens the fridge", "#C C cuts the onion",
+             "#C C puts the knife on the table", "#C C picks a spoon", "#C C keeps the spoon in the sink",
+             "#C C stirs the soup", "#C C picks the spatula", "#C C stirs the soup with the spatula"]
+    entries = [{"narration_text": t, "timestamp_sec": 2.0 * k, "timestamp_frame": 60 * k} for k, t in enumerate(texts)]
+    (tmp_path / "n.json").write_text(json.dumps({"vid1": {"narration_pass_1": {"narrations": entries}}}))
+    rs = read_ego4d_narrations(tmp_path / "n.json").by_video()["vid1"]
+    d = {x.take.narration: x for x in pair_video(Pairer(vocab.default()), rs, set(vocab.TOOLS))}
+    assert d["picks a knife from the table"].use.narration == "cuts the onion"
+    assert d["picks a spoon"].code == "ended_by_release"
+    assert d["picks the spatula"].use.narration == "stirs the soup with the spatula"
+
+
+def test_explain_names_each_take_and_its_decision():
+    d = decide(rows((0, "take knife", "take", "knife"), (3, "cut onion", "cut", "onion")))["V_0"]
+    text = format_decisions([{"id": "V_0", "tool": "knife", "take": {"narration": "take knife"}, "pairing": d.record()}])
+    assert text.startswith("V_0") and "paired" in text and "cut onion" in text
+
+
+def test_extra_use_verbs_extend_the_table_without_code():
+    voc = vocab.default().extended(use_verbs=[{"verb": "whittle", "tools": "knife", "affordance": "cut"}])
+    rs = rows((0, "take knife", "take", "knife"), (3, "whittle stick", "whittle", "stick"))
+    assert decide(rs)["V_0"].use is None and decide(rs, voc=voc)["V_0"].use.narration_id == "V_1"
+    with pytest.raises(EgomineError, match=r"extra_use_verbs\[0\]: .*affordance 'slash'"):
+        vocab.default().extended(use_verbs=[{"verb": "whittle", "tools": "knife", "affordance": "slash"}])
+    with pytest.raises(EgomineError, match=r"extra_use_verbs\[0\]: unknown tool"):
+        vocab.default().extended(use_verbs=[{"verb": "whittle", "tools": "sabre"}])
+
+
+def test_a_bad_table_row_names_its_file_and_line(tmp_path):
+    for name in ("tools.csv", "tool_use_verbs.csv", "holding_verbs.csv"):
+        (tmp_path / name).write_bytes((vocab.DATA / name).read_bytes())
+    with open(tmp_path / "tools.csv", "a") as f:
+        f.write("sabre,,sabre,slash\n")
+    n = len((tmp_path / "tools.csv").read_text().splitlines())
+    with pytest.raises(InputError, match=rf"tools.csv:{n}: .*slash"):
+        vocab.load_vocabulary(tmp_path)
+
+
+def test_the_package_tables_keep_the_names_other_modules_use():
+    assert vocab.TOOLS[:13] == ("knife", "cup", "scissors", "hammer", "fork", "screwdriver", "spatula", "ladle",
+                                "pan", "shovel", "spoon", "drill", "trowel")
+    assert {"peeler", "grater", "whisk", "tongs", "masher", "rolling_pin", "brush"} <= set(vocab.TOOLS)
+    assert set(vocab.TOOL_AFFORDANCE.values()) <= set(vocab.AFFORDANCES)
+    assert vocab.use_affordance("cut", "knife") == "cut" and vocab.use_affordance("cut", "spoon") is None
+    assert vocab.is_take("pick-up") and not vocab.is_take("take-out") and vocab.tool_of("knife:bread") == "knife"
+
+
+# -- the real EPIC-100 validation narrations ----------------------------------------------------
+def _epic():
+    if not (EPIC / "EPIC_100_validation.csv").is_file():
+        pytest.skip(f"the real EPIC-100 validation narrations are not at {EPIC.resolve()} (../shared/formats/epic100)")
+    table = read_narrations(EPIC / "EPIC_100_validation.csv")
+    verbs, nouns = read_classes(EPIC / "EPIC_100_verb_classes.csv"), read_classes(EPIC / "EPIC_100_noun_classes.csv")
+    pairer = Pairer(vocab.default(), verbs, nouns)
+    by_video = table.by_video()
+    return pairer, by_video, {d.take.narration_id: d for rs in by_video.values()
+                              for d in pair_video(pairer, rs, set(vocab.TOOLS))}
+
+
+def test_pairing_on_hand_labelled_real_takes():
+    _, _, decisions = _epic()
+    with open(LABELS) as f:
+        labels = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    assert len(labels) >= 80
+    made = correct = wanted = 0
+    for lab in labels:
+        d = decisions[lab["take_id"]]  # every labelled take is a take of a tool
+        got = d.use.narration_id if d.use else ""
+        made, wanted = made + bool(got), wanted + bool(lab["use_id"])
+        correct += bool(got) and got == lab["use_id"]
+    precision, recall = correct / made, correct / wanted
+    assert precision >= 0.9 and recall >= 0.8, (precision, recall)
+
+
+def test_no_real_pair_crosses_a_put_down_of_its_tool():
+    pairer, by_video, decisions = _epic()
+    paired = [d for d in decisions.values() if d.use]
+    assert len(paired) > 100
+    for d in paired:
+        rs = by_video[d.take.video_id]
+        between = rs[rs.index(d.take) + 1: rs.index(d.use)]
+        crossed = [n.narration_id for n in between
+                   if n.verb_class in RELEASE_CLASSES and pairer.noun_tool(n.noun, n.noun_class) == d.tool]
+        assert not crossed, (d.take.narration_id, d.use.narration_id, crossed)
+
+
+def test_tool_classes_match_the_real_epic_noun_classes():
+    if not (EPIC / "EPIC_100_noun_classes.csv").is_file():
+        pytest.skip(f"the real EPIC-100 class files are not at {EPIC.resolve()}")
+    nouns = read_classes(EPIC / "EPIC_100_noun_classes.csv")
+    for t in vocab.default().tools.values():
+        if t.epic_class is not None:
+            assert vocab.default().tool_of(nouns.key(t.epic_class), exact=True) == t.name
