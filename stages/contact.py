@@ -17,7 +17,7 @@ from egomine.mining.critical import annotated_contact
 from egomine.types import box_intersection
 
 NAME = "contact"
-VERSION = 3
+VERSION = 4
 INPUTS = ("detect",)
 BACKENDS = ("segment",)
 PARAMS = {
@@ -28,6 +28,7 @@ PARAMS = {
     "n_sample": 20,  # farthest-point samples on the contour (seed)
     "n_keep": 5,  # of which the nearest to the overlap centre are kept (seed)
     "min_contour_points": 3,
+    "persist_s": 0.1,  # the contact state must hold in most detected frames this long after the contact frame
 }
 
 
@@ -45,9 +46,17 @@ def run(ctx) -> Outcome:
         side, votes = dets.vote_active_side(search, p.portable_weight, p.stationary_weight)
     if side is None:
         return skip("no_contact_state", frames_searched=len(search), **votes)
-    for d in search:
+    persist = max(1, round(p.persist_s * det["frame_rate"]))
+    flickers = 0
+    for i, d in enumerate(search):
         hand = dets.hand_of(d, side)
         if not dets.in_contact(hand):
+            continue
+        # A contact state that the following frames do not keep is detector flicker, not the take.
+        later = [dets.hand_of(e, side) for e in search[i + 1:i + 1 + persist]]
+        later = [h for h in later if h is not None]
+        if annotated is None and later and sum(map(dets.in_contact, later)) < 0.5 * len(later):
+            flickers += 1
             continue
         obj = dets.contact_object(hand, d.objects, p.overlap_margin_px)
         if obj is not None:
@@ -70,4 +79,5 @@ def run(ctx) -> Outcome:
     }
     return ok(data, {"hand_mask": mask_to_png(hand_seg.mask)}, frame_offset=d.frame - start,
               hand_mask_area=int(hand_seg.mask.sum()), points=len(points), annotated_contact=int(annotated is not None),
+              flickers_skipped=flickers,
               **numbers, **votes)

@@ -21,11 +21,12 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.features import default_method
 from egomine.geometry.homography import check_homography, project_points
-from egomine.geometry.masks import mask_box, mask_to_png
+from egomine.geometry.masks import mask_box, mask_to_png, png_to_mask
 from egomine.geometry.sampling import snap_into_mask
 from egomine.geometry.segmentation import object_coloured
 from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, ViewCandidate, choose_view, hand_track, score_views
+from egomine.mining.contact import covered_region, grasp_points_in
 from egomine.mining.critical import annotated_first, annotated_precontact
 from egomine.mining.plate import change_mask, plate_frames
 from egomine.mining.precontact import (
@@ -72,6 +73,7 @@ PARAMS = {
     "chain_links": 2,  # the chain has at most this many links, evenly spaced (bench: 4 is no better)
     "max_chain_disagreement_px": 4.0,
     "snap_erode_px": 2,
+    "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
     "plate": True,  # object mask from the scene the object leaves behind (egomine.mining.plate)
     "plate_min_gap_s": 0.17,  # the plate frame is at least this long after contact (seconds)
     "plate_max_tries": 2,
@@ -153,7 +155,9 @@ def run(ctx) -> Outcome:
     max_back = round(p.max_back_s * rate)
     source = ctx.dataset.frames(ctx.item.data["video_id"])
     track = hand_track(frames, con["side"], max_gap=round(p.track_gap_s * rate))
-    near = HandNearness(frames, track, source.size, p.hand_clearance_px, dilate=round(p.track_dilate_s * rate))
+    # Pixel distances are given at EPIC's 456 px wide rgb_frames and scale with the frame.
+    near = HandNearness(frames, track, source.size, p.hand_clearance_px * source.size[0] / 456.0,
+                        dilate=round(p.track_dilate_s * rate))
     annotated = annotated_precontact(ctx.item.data["take"].get("critical_frames"), cf)
     cands = candidate_frames(frames, cf, con["side"], box_c, max_back=max([max_back] + [cf - f for f in annotated]),
                              near=near, max_area_ratio=p.max_area_ratio)
@@ -202,12 +206,22 @@ def run(ctx) -> Outcome:
     # as a blob: the far-end functional point (functional, correspond) is chosen on it too.
     solid = object_coloured(img_p, obj_mask)
     snapped, moved = snap_into_mask(grasp, solid, p.snap_erode_px)
+    # Where the hand lies on the object at contact, seen in the clean view: the grasp. Points spread
+    # over it are distinct and inside the object even on a 3 px handle, where snapping the contour
+    # points sends them all to one pixel.
+    covered = covered_region(solid, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), H)
+    grasp_source = "snapped_contour"
+    if covered.sum() >= p.min_cover_frac * solid.sum():
+        snapped = grasp_points_in(covered, grasp, len(grasp), p.snap_erode_px).astype(np.float64)
+        moved = np.ones(len(snapped), bool)
+        grasp_source = "hand_cover"
     data = {
         "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": H, "object_box": box_p,
         "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,
         "matches_contact": pa[est.inliers] if len(pa) else [], "matches_pre": pb[est.inliers] if len(pb) else [],
         "object_mask_score": obj_score, "object_mask_source": source_name,
         "precontact_source": "fho" if f in annotated else "detections", "candidates": rows,
+        "grasp_source": grasp_source, "covered_px": int(covered.sum()),
         "view_choice": why,
     }
     row = next(r for r in rows if r["frame"] == f)

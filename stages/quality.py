@@ -17,11 +17,11 @@ from egomine.quality import factors, quality
 from egomine.types import box_area, box_intersection
 
 NAME = "quality"
-VERSION = 3
+VERSION = 4
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {
-    "neighbour_offsets": [-4],  # frames before the pre-contact frame re-segmented (later ones meet the hand)
+    "neighbour_offsets_s": [-0.067],  # seconds before the pre-contact frame re-segmented (later ones meet the hand)
     "hand_clearance_px": 3.0,  # a neighbour whose object a hand box comes this near is not used
     "prompt_tolerance_px": 2,  # prompts this close outside their mask still count as inside
 }
@@ -48,11 +48,14 @@ def run(ctx) -> Outcome:
     func = np.asarray([cor["point"]], np.float64)
     hands_c = [h.box for h in frames[cf].hands] if cf in frames else []
     hands_p = [h.box for h in frames[pf].hands] if pf in frames else []
-    moved = np.hypot(*(np.asarray(pre["grasp_points_projected"], np.float64).reshape(-1, 2) - grasp).T)
+    # How far each grasp point lies from the nearest projected contour point (hand_cover points are
+    # sampled over the covered region, so their count and order need not match the contour's).
+    proj = np.asarray(pre["grasp_points_projected"], np.float64).reshape(-1, 2)
+    moved = np.sqrt(((grasp[:, None] - proj[None]) ** 2).sum(-1)).min(1) if len(proj) else np.zeros(0)
     diag = float(np.hypot(box[2] - box[0], box[3] - box[1]))
     pre_params = ctx.run.params("precontact")
     stab = mask_stability(source.read, frames, pf, box, masks, grasp, func, ctx.backend("segment"),
-                          homography_config(pre_params), ctx.seed, offsets=p.neighbour_offsets,
+                          homography_config(pre_params), ctx.seed, offsets=[round(o * det['frame_rate']) or -1 for o in p.neighbour_offsets_s],
                           hand_clearance_px=p.hand_clearance_px)
     evidence = {
         "stored_transfer_px": stored_transfer_px(H, pre["matches_contact"], pre["matches_pre"]),

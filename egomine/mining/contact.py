@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from egomine.geometry.masks import largest_contour
-from egomine.geometry.sampling import farthest_point_sampling, nearest_to
+from egomine.geometry.sampling import farthest_point_sampling, interior, nearest_to
 from egomine.types import Box, box_centre
 
 
@@ -33,3 +34,25 @@ def contact_points(hand_mask: np.ndarray, overlap: Box, *, n_sample: int, n_keep
     sampled = pts[farthest_point_sampling(pts, min(n_sample, len(pts)), start=start)]
     kept = sampled[nearest_to(sampled, centre, min(n_keep, len(sampled)))]
     return kept, path, numbers
+
+
+def covered_region(object_mask: np.ndarray, hand_mask_contact: np.ndarray, H_contact_to_pre: np.ndarray
+                   ) -> np.ndarray:
+    """The object pixels of the pre-contact frame that the hand covers at contact: the contact
+    frame's hand mask carried by the homography onto the pre-contact view, within the object."""
+    h, w = object_mask.shape
+    hand = cv2.warpPerspective(hand_mask_contact.astype(np.uint8), H_contact_to_pre, (w, h),
+                               flags=cv2.INTER_NEAREST, borderValue=0).astype(bool)
+    return object_mask & hand
+
+
+def grasp_points_in(region: np.ndarray, near: np.ndarray, k: int, erode_px: int) -> np.ndarray:
+    """``k`` distinct points spread over the interior of ``region`` (eroded where it is wide
+    enough, its ridge where it is thin: egomine.geometry.sampling.interior), farthest-point sampled
+    from the pixel nearest ``near``'s centroid. Fewer if the region has fewer pixels."""
+    pix = np.argwhere(interior(region, erode_px))[:, ::-1].astype(np.float32)
+    if len(pix) == 0:
+        return np.zeros((0, 2), np.float32)
+    centre = np.asarray(near, np.float32).reshape(-1, 2).mean(0)
+    start = int(np.argmin(((pix - centre) ** 2).sum(1)))
+    return pix[farthest_point_sampling(pix, min(k, len(pix)), start=start)]
