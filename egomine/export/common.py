@@ -13,6 +13,7 @@ import json
 import re
 import shutil
 import tempfile
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ import numpy as np
 
 from egomine.engine.keys import canonical_json, sha256_hex
 from egomine.errors import EgomineError
+from egomine.export.split import Split, make_split
 from egomine.shards.sample import Sample
 
 EXPORT_FILE = "export.json"
@@ -50,11 +52,6 @@ def check_sample_id(sample_id: str) -> str:
     return sample_id
 
 
-def in_eval(sample_id: str, fraction: float) -> bool:
-    """Deterministic split by the sample id's hash: the same id always lands on the same side."""
-    return int(sha256_hex(sample_id.encode("utf-8"))[:8], 16) / 2**32 < fraction
-
-
 def npy_bytes(array: np.ndarray) -> bytes:
     buf = io.BytesIO()
     np.save(buf, array, allow_pickle=False)
@@ -69,6 +66,8 @@ class StagedExport:
     format: str
     overwrite: bool = False
     files: dict[str, str] = field(default_factory=dict)
+    folders: set[str] = field(default_factory=set)
+    items: dict[str, dict[str, Any]] = field(default_factory=dict)
     sample_ids: set[str] = field(default_factory=set)
     shards: set[str] = field(default_factory=set)
 
@@ -108,6 +107,15 @@ class StagedExport:
         path.write_bytes(data)
         self.files[rel] = sha256_hex(data)
 
+    def mkdir(self, rel: str) -> None:
+        """A folder the trainer lists even when it stays empty (recorded in export.json)."""
+        (self.stage / rel).mkdir(parents=True, exist_ok=True)
+        self.folders.add(rel)
+
+    def record(self, sample_id: str, split: str, files: list[str]) -> None:
+        """Which split a sample went to and which files it became (export.json ``items``)."""
+        self.items[sample_id] = {"split": split, "files": sorted(files)}
+
     def abort(self) -> None:
         shutil.rmtree(self.stage, ignore_errors=True)
 
@@ -123,6 +131,8 @@ class StagedExport:
             "params": params,
             "counts": counts,
             "files": dict(sorted(self.files.items())),
+            "folders": sorted(self.folders),
+            "items": dict(sorted(self.items.items())),
             **(extra or {}),
         }
         try:
@@ -180,9 +190,13 @@ def class_map(sample: Sample, classes: tuple[str, ...]) -> np.ndarray:
     return lut[label]
 
 
-def gray_depth(sample: Sample) -> np.ndarray | None:
-    """8-bit gray depth from the 16-bit shard depth (value / 257, so 65535 maps to 255)."""
-    depth = sample.depth()
-    if depth is None:
-        return None
-    return np.round(depth.astype(np.float32) / 257.0).astype(np.uint8)
+def materialise(samples: Iterable[Sample], split: Split | None) -> tuple[Iterable[Sample], Split]:
+    """The samples and their split: ``split`` if given, else the default video split of them all."""
+    if split is not None:
+        return samples, split
+    listed = list(samples)
+    return listed, make_split(s.meta | {"sample_id": s.sample_id} for s in listed)
+
+
+def write_json(st: StagedExport, rel: str, doc: Any) -> None:
+    st.write(rel, (json.dumps(doc, indent=1, sort_keys=True, ensure_ascii=False) + "\n").encode("utf-8"))

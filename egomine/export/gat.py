@@ -1,15 +1,30 @@
-"""GAT export: training pairs and an evaluation split in the affordance-evaluation (AED) layout.
+"""GAT export: the layout Aff-Grasp's ``affordance-learning/data/ego_video_data.py`` reads.
 
 ::
 
-    train/<id>-img.jpg                       the crop (the shard's JPEG bytes, unchanged)
-    train/<id>-label.png                     0 background, 128 graspable, 255 functional
-    train/depth/<id>-img_graydepth.png       8-bit gray depth, when the sample has depth
-    eval/JPEGImages/<id>.jpg
-    eval/depth/depth_gray/<id>_graydepth.png
-    eval/SegmentationClassNpy/<id>.npy       uint8 HxW indices into AFFORDANCE_CLASSES
+    ag_dataset/                                the data root: python train.py --data_root OUT/ag_dataset
+      ego_train/<noun>-<id>-img.jpg            the crop (the shard's JPEG bytes, unchanged)
+      ego_train/<noun>-<id>-label.png          0 background, 128 graspable, 255 functional
+      <noun>-<id>-label.png                    copy: TrainData checks the label at data_root/
+      depth/<noun>-<id>-img_graydepth.png      8-bit gray depth (read at data_root/depth/)
+      Affordance_Evaluation_Dataset/JPEGImages/<noun>_<id'>.jpg
+      Affordance_Evaluation_Dataset/depth/depth_gray/<noun>_<id'>_graydepth.png
+      Affordance_Evaluation_Dataset/SegmentationClassNpy/<noun>_<id'>.npy   uint8 class indices
+    depth/<noun>-<id>-img_graydepth.png        copy: TrainData checks depth at dirname(data_root)/depth/
 
-A sample goes to eval when the hash of its id falls below ``eval_fraction``.
+Facts from the loader: ``TrainData`` lists ``*-img.jpg`` in ``ego_train`` and keeps those whose
+depth exists at ``dirname(data_root)/depth`` and label at ``data_root/`` (it then reads them from
+``data_root/depth`` and ``data_root/ego_train``, hence the two copies, so the root works with or
+without a trailing slash); the noun is the name up to the first ``_`` and then the first ``-``, and
+255 becomes the affordance whose ``AFF2OBJ_dict`` list holds that noun (:data:`GAT_NOUN_AFFORDANCE`).
+A train sample whose noun is not there, or is there with another affordance than the sample's
+(egomine's shovel scoops, GAT's supports), would be mislabelled or crash the one-hot, so it is left
+out and listed in export.json ``skipped``. ``TestData`` reads ``<noun>_<id'>`` names (``id'`` is the
+sample id with ``_`` as ``-``, so ``rsplit('_', 1)[0]`` is the noun) and class indices over
+:data:`AFFORDANCE_CLASSES` (GAT's ``['bg'] + AFF_LIST``). Depth gray is 255 nearest, 0 farthest
+(``255 - depth16 / 257``), as Depth Anything's grayscale output, which the release's
+``_graydepth`` names follow (an assumption: the release does not say). Samples without depth are
+left out (both loaders need it).
 """
 
 from __future__ import annotations
@@ -26,50 +41,95 @@ from egomine.export.common import (
     StagedExport,
     affordance_masks,
     class_map,
-    gray_depth,
-    in_eval,
+    materialise,
     npy_bytes,
+    safe_name,
 )
+from egomine.export.split import Split
 from egomine.shards.sample import Sample, encode_png
 
 GRASP = "grasp"
 GRASP_VALUE = 128
 FUNCTIONAL_VALUE = 255
+ROOT = "ag_dataset"
+EVAL = f"{ROOT}/Affordance_Evaluation_Dataset"
+# AFF2OBJ_dict of ego_video_data.py, inverted: the affordance GAT gives a noun's 255 pixels.
+GAT_NOUN_AFFORDANCE: dict[str, str] = {
+    "knife": "cut", "scissors": "cut", "spoon": "scoop", "ladle": "scoop", "fork": "stick",
+    "hammer": "pound", "spatula": "support", "shovel": "support", "trowel": "support",
+    "screwdriver": "screw", "pan": "contain", "cup": "contain",
+}
 
 
 def gat_label(sample: Sample) -> np.ndarray:
     """GAT's two-part label: 128 on the grasp mask, 255 on every other (functional) affordance."""
-    masks = affordance_masks(sample)
     out = np.zeros(sample.label().shape, np.uint8)
-    for name, mask in masks.items():
+    for name, mask in affordance_masks(sample).items():
         out[mask] = GRASP_VALUE if name == GRASP else FUNCTIONAL_VALUE
     return out
 
 
-def export_gat(samples: Iterable[Sample], out_dir: Path, *, eval_fraction: float = 0.2,
-               provenance: dict[str, Any], overwrite: bool = False) -> ExportSummary:
+def gat_gray_depth(depth16: np.ndarray) -> np.ndarray:
+    """8-bit gray depth, 255 nearest: ``255 - round(depth16 / 257)`` (egomine stores 65535 farthest)."""
+    return (255 - np.round(depth16.astype(np.float32) / 257.0)).astype(np.uint8)
+
+
+def train_noun_problem(sample: Sample) -> str | None:
+    """Why GAT's TrainData would mislabel the sample (None: it labels it right)."""
+    noun = str(sample.meta.get("noun") or "")
+    functional = [a for a in sample.affordances if a != GRASP]
+    if noun not in GAT_NOUN_AFFORDANCE:
+        return f"noun {noun!r} is not in GAT's AFF2OBJ_dict"
+    if any(a != GAT_NOUN_AFFORDANCE[noun] for a in functional):
+        return f"GAT labels {noun} {GAT_NOUN_AFFORDANCE[noun]!r}, the sample is {functional}"
+    return None
+
+
+def export_gat(samples: Iterable[Sample], out_dir: Path, *, provenance: dict[str, Any],
+               split: Split | None = None, overwrite: bool = False) -> ExportSummary:
     """Write the GAT layout under ``out_dir`` (see the module doc)."""
-    if not 0.0 <= eval_fraction <= 1.0:
-        raise ValueError(f"eval_fraction must be in [0, 1], got {eval_fraction}")
-    counts = {"train": 0, "train_depth": 0, "eval": 0, "eval_depth": 0}
+    samples, split = materialise(samples, split)
+    counts = {"train": 0, "eval": 0, "no_depth": 0, "train_noun_skipped": 0}
+    skipped: dict[str, str] = {}
     with StagedExport(out_dir, "gat", overwrite) as st:
+        for sub in (f"{ROOT}/ego_train", f"{ROOT}/depth", "depth", f"{EVAL}/JPEGImages",
+                    f"{EVAL}/depth/depth_gray", f"{EVAL}/SegmentationClassNpy"):
+            st.mkdir(sub)
         for s in samples:
-            sid = st.add(s).sample_id
-            depth = gray_depth(s)
-            if in_eval(sid, eval_fraction):
-                st.write(f"eval/JPEGImages/{sid}.jpg", s.image_jpeg)
-                st.write(f"eval/SegmentationClassNpy/{sid}.npy", npy_bytes(class_map(s, AFFORDANCE_CLASSES)))
-                if depth is not None:
-                    st.write(f"eval/depth/depth_gray/{sid}_graydepth.png", encode_png(depth))
-                    counts["eval_depth"] += 1
+            sid, depth = s.sample_id, s.depth()
+            if depth is None:
+                skipped[sid] = "no depth"
+                counts["no_depth"] += 1
+                continue
+            noun = str(s.meta.get("noun") or "")
+            gray = encode_png(gat_gray_depth(depth))
+            if split.is_test(sid):
+                classes = class_map(s, AFFORDANCE_CLASSES)
+                name = f"{safe_name(noun)}_{sid.replace('_', '-')}"
+                files = {f"{EVAL}/JPEGImages/{name}.jpg": s.image_jpeg,
+                         f"{EVAL}/depth/depth_gray/{name}_graydepth.png": gray,
+                         f"{EVAL}/SegmentationClassNpy/{name}.npy": npy_bytes(classes)}
+                part = "test"
                 counts["eval"] += 1
             else:
-                st.write(f"train/{sid}-img.jpg", s.image_jpeg)
-                st.write(f"train/{sid}-label.png", encode_png(gat_label(s)))
-                if depth is not None:
-                    st.write(f"train/depth/{sid}-img_graydepth.png", encode_png(depth))
-                    counts["train_depth"] += 1
+                problem = train_noun_problem(s)
+                if problem is not None:
+                    skipped[sid] = problem
+                    counts["train_noun_skipped"] += 1
+                    continue
+                class_map(s, AFFORDANCE_CLASSES)  # unknown affordance names are an error here too
+                name, label = f"{noun}-{sid}", encode_png(gat_label(s))
+                files = {f"{ROOT}/ego_train/{name}-img.jpg": s.image_jpeg,
+                         f"{ROOT}/ego_train/{name}-label.png": label, f"{ROOT}/{name}-label.png": label,
+                         f"{ROOT}/depth/{name}-img_graydepth.png": gray, f"depth/{name}-img_graydepth.png": gray}
+                part = "train"
                 counts["train"] += 1
-        params = {"eval_fraction": eval_fraction, "label_values": {"background": 0, "graspable": GRASP_VALUE,
-                                                                  "functional": FUNCTIONAL_VALUE}}
-        return st.commit(provenance, params, counts, {"classes": list(AFFORDANCE_CLASSES)})
+            st.add(s)
+            for rel, data in files.items():
+                st.write(rel, data)
+            st.record(sid, part, list(files))
+        params = {"label_values": {"background": 0, "graspable": GRASP_VALUE, "functional": FUNCTIONAL_VALUE},
+                  "depth_gray": "255 nearest, 0 farthest"}
+        extra = {"split": split.to_json(), "classes": list(AFFORDANCE_CLASSES), "skipped": skipped,
+                 "command": f"python train.py --data_root EXPORT_DIR/{ROOT}  (test.py: same --data_root)"}
+        return st.commit(provenance, params, counts, extra)

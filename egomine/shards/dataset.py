@@ -2,7 +2,11 @@
 
 Items are dicts: ``image`` float32 3xHxW RGB in [0, 1], ``label`` int64 HxW (0 background,
 i+1 = ``meta["affordances"][i]``), ``depth`` float32 1xHxW in [0, 1] (16-bit value / 65535;
-present only when the sample has depth) and ``meta`` (the sample's metadata dict).
+present only when the sample has depth) and ``meta``: the metadata fields of :data:`ITEM_META`,
+made safe for torch's default collate (no None: None values are ``""``, a missing quality is 0.0;
+nested dicts keep their plain values; no variable-length lists but ``affordances``, which has one
+length per egomine run). ``dataset.metadata(i)`` is the sample's full metadata.
+With ``resize=N`` (and no augmentation) every item is resized to NxN, so batches stack.
 
 Shards are opened lazily in whichever process reads them, so the dataset pickles to DataLoader
 workers without file handles. With ``augment=True`` each item is resized to 476x476, randomly
@@ -22,10 +26,30 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from egomine.quality import DEFAULT_MIN_QUALITY
 from egomine.shards.index import SampleEntry, ShardIndex
 
 RESIZE = 476
 CROP = 448
+# Metadata fields an item carries (collate-safe); the rest is in ShardDataset.metadata(i).
+ITEM_META = ("sample_id", "noun", "video_id", "affordances", "quality", "depth_source", "narrations", "frames")
+
+
+def collate_safe_meta(meta: dict[str, Any]) -> dict[str, Any]:
+    """The :data:`ITEM_META` fields ``meta`` has, None as "" (``affordances`` and ``quality`` always)."""
+
+    def clean(v: Any) -> Any:
+        if v is None:
+            return ""
+        if isinstance(v, dict):
+            return {str(k): clean(x) for k, x in v.items() if not isinstance(x, list | tuple)}
+        return v
+
+    out = {k: clean(meta[k]) for k in ITEM_META if k in meta and k not in ("affordances", "quality")}
+    out["affordances"] = [str(a) for a in meta.get("affordances", [])]
+    q = meta.get("quality")
+    out["quality"] = float(q) if isinstance(q, int | float) else 0.0
+    return out
 
 
 def select(
@@ -78,7 +102,12 @@ def augment_arrays(
 
 
 class ShardDataset(Dataset):
-    """Samples of a shard index, filtered; ``size`` repeats (or truncates) them to a fixed length."""
+    """Samples of a shard index, filtered; ``size`` repeats (or truncates) them to a fixed length.
+
+    ``min_quality`` drops samples whose quality is below it (default
+    :data:`egomine.quality.DEFAULT_MIN_QUALITY`; None keeps all). ``resize`` (not with ``augment``)
+    resizes every item to ``resize`` x ``resize``.
+    """
 
     def __init__(
         self,
@@ -86,12 +115,13 @@ class ShardDataset(Dataset):
         *,
         nouns: set[str] | None = None,
         affordances: set[str] | None = None,
-        min_quality: float | None = None,
+        min_quality: float | None = DEFAULT_MIN_QUALITY,
         exclude: set[str] | None = None,
         include: set[str] | None = None,
         augment: bool = False,
         seed: int = 0,
         size: int | None = None,
+        resize: int | None = None,
     ):
         self.index = index if isinstance(index, ShardIndex) else ShardIndex.load(Path(index))
         self.entries = select(self.index, nouns=nouns, affordances=affordances, min_quality=min_quality,
@@ -99,7 +129,10 @@ class ShardDataset(Dataset):
         if size is not None and size > 0 and not self.entries:
             raise ValueError("no sample passes the filters, cannot fill a dataset of size > 0")
         self.size = len(self.entries) if size is None else size
+        if augment and resize is not None:
+            raise ValueError("resize is for items without augmentation (augment resizes and crops itself)")
         self.augment = augment
+        self.resize = resize
         self.seed = seed
         self.epoch = 0
 
@@ -113,6 +146,10 @@ class ShardDataset(Dataset):
     def sample_ids(self) -> list[str]:
         return [e.sample_id for e in self.entries]
 
+    def metadata(self, i: int) -> dict[str, Any]:
+        """The full metadata of item ``i`` (points, boxes, scores, stage keys included)."""
+        return self.index.open_sample(self.entries[i % len(self.entries)].sample_id).meta
+
     def __getitem__(self, i: int) -> dict[str, Any]:
         if not 0 <= i < self.size:
             raise IndexError(f"index {i} out of range for a dataset of {self.size}")
@@ -125,11 +162,17 @@ class ShardDataset(Dataset):
         if self.augment:
             rng = np.random.default_rng([self.seed, self.epoch, i])
             image, label, depth = augment_arrays(image, label, depth, rng)
+        elif self.resize is not None:
+            size = (self.resize, self.resize)
+            image = cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
+            label = cv2.resize(label, size, interpolation=cv2.INTER_NEAREST)
+            if depth is not None:
+                depth = cv2.resize(depth, size, interpolation=cv2.INTER_LINEAR)
         item: dict[str, Any] = {
             # numpy, not torch ops: no intra-op thread pool contention inside DataLoader workers
             "image": torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1), np.float32) / np.float32(255)),
             "label": torch.from_numpy(label.astype(np.int64)),
-            "meta": sample.meta,
+            "meta": collate_safe_meta(sample.meta),
         }
         if depth is not None:
             item["depth"] = torch.from_numpy(depth[None].astype(np.float32))

@@ -8,6 +8,7 @@ in [0,1]. ``egomine.shards.ShardDataset`` items (labels over each sample's own
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -38,18 +39,26 @@ def _lookup(source: Sequence[str], target: Sequence[str]) -> np.ndarray:
     return lut
 
 
-class GatEvalSplit(Dataset):
-    """The exported evaluation split ``<folder>/{JPEGImages,SegmentationClassNpy,depth/depth_gray}``.
+# Where the evaluation folder may sit below the folder given: a GAT export, its data root, or a legacy eval/.
+_EVAL_PLACES = ("ag_dataset/Affordance_Evaluation_Dataset", "Affordance_Evaluation_Dataset", "eval")
 
-    ``folder`` is the ``eval`` folder or the folder holding it. Samples are the ``.npy`` label
-    files in sorted order; their 9-class indices (:data:`AED_CLASSES`) are mapped onto
-    ``affordances`` (default: the 8 AED affordances in order); classes outside it become 255.
+
+class GatEvalSplit(Dataset):
+    """The GAT evaluation layout ``<folder>/{JPEGImages,SegmentationClassNpy,depth/depth_gray}``.
+
+    ``folder`` is that folder, a GAT export (``ag_dataset/Affordance_Evaluation_Dataset`` inside)
+    or its data root. Samples are the ``.npy`` label files in sorted order; their 9-class indices
+    (:data:`AED_CLASSES`) are mapped onto ``affordances`` (default: the 8 AED affordances in
+    order); classes outside it become 255. Depth is read as egomine's convention (1 = farthest):
+    a gray depth from an egomine GAT export (255 nearest, its export.json says so) is inverted.
     """
 
     def __init__(self, folder: str | Path, affordances: Sequence[str] | None = None):
         root = Path(folder)
-        if not (root / "JPEGImages").is_dir() and (root / "eval" / "JPEGImages").is_dir():
-            root = root / "eval"
+        given = root
+        if not (root / "JPEGImages").is_dir():
+            root = next((root / p for p in _EVAL_PLACES if (root / p / "JPEGImages").is_dir()), root)
+        self.near_bright = _near_bright(given, root)
         for sub in ("JPEGImages", "SegmentationClassNpy"):
             if not (root / sub).is_dir():
                 raise InputError(root / sub, "missing folder of the GAT evaluation layout")
@@ -84,7 +93,8 @@ class GatEvalSplit(Dataset):
         }
         depth_path = self.root / "depth" / "depth_gray" / f"{sid}_graydepth.png"
         if depth_path.exists():
-            item["depth"] = torch.from_numpy(_read_depth(depth_path, bgr.shape[:2]))[None]
+            depth = _read_depth(depth_path, bgr.shape[:2])
+            item["depth"] = torch.from_numpy(1.0 - depth if self.near_bright else depth)[None]
         return item
 
     def _read_label(self, path: Path, shape: tuple[int, int]) -> np.ndarray:
@@ -102,6 +112,20 @@ class GatEvalSplit(Dataset):
                 path, f"class indices outside 0..{len(AED_CLASSES) - 1}: {np.unique(label[bad])[:5]}"
             )
         return label.astype(np.int64)
+
+
+def _near_bright(*folders: Path) -> bool:
+    """Whether an egomine GAT export around these folders wrote gray depth with 255 nearest."""
+    for f in folders:
+        for d in (f, *f.parents[:3]):
+            doc = d / "export.json"
+            if doc.is_file():
+                try:
+                    params = json.loads(doc.read_text(encoding="utf-8")).get("params", {})
+                except (OSError, ValueError):
+                    return False
+                return str(params.get("depth_gray", "")).startswith("255 nearest")
+    return False
 
 
 def _read_depth(path: Path, shape: tuple[int, int]) -> np.ndarray:

@@ -103,7 +103,9 @@ def test_trained_model_segments_the_two_parts_better_than_at_init(trained):
     torch.manual_seed(0)
     before = evaluate_gat(GAT(tiny_config()), data, tau=0.5)
     after = evaluate_gat(load_gat(trained.checkpoint), data, tau=0.5)
-    assert after["miou_fg"] > before["miou_fg"] + 0.2, (before["miou_fg"], after["miou_fg"])
+    ego_before, ego_after = before["egomine"]["miou_fg"], after["egomine"]["miou_fg"]
+    assert ego_after > ego_before + 0.2, (ego_before, ego_after)
+    assert after["miou"] > before["miou"], (before["miou"], after["miou"])  # GAT's published mIoU
 
 
 def test_only_lora_dfi_and_head_train_and_the_backbone_stays_frozen(trained):
