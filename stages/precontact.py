@@ -62,6 +62,7 @@ PARAMS = {
     "ratio": 0.75,
     "estimator": "magsac",  # ransac | magsac | pycolmap
     "threshold_px": 3.0,
+    "local_scale": 3.0,  # H re-fitted on the matches within the box scaled by this, if enough (0: off)
     "region_scale": 8.0,  # features come from the object box scaled by this, minus hands (bench: 3 starves blurred frames)
     "hand_margin_px": 6.0,
     "min_inliers": 15,
@@ -130,9 +131,9 @@ def _views(ctx, feats: RegionFeatures, frames, cf: int, box_c, cands) -> tuple[l
     p = ctx.params
     views, rows = [], []
     for f, box_f in cands:
-        est, _, _ = feats.homography(cf, f, ctx.seed)
+        est, _, _, fit = feats.homography_near(cf, f, ctx.seed, box_c, p.local_scale)
         reason, numbers = check_homography(est, box_c, feats.cfg.limits)
-        row = {"frame": f, **{k: numbers[k] for k in ("n_inliers", "inlier_ratio", "reproj_error_px") if k in numbers}}
+        row = {"frame": f, "fit": fit, **{k: numbers[k] for k in ("n_inliers", "inlier_ratio", "reproj_error_px") if k in numbers}}
         if reason is None:
             carried = projected_box(est.H, box_c)
             if box_f != box_c:  # a detected box there: the carried contact box must meet it
@@ -196,7 +197,7 @@ def run(ctx) -> Outcome:
         reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
         return skip(reason, candidates=len(cands), tried=len(pool), **{f"rejected_{k}": v for k, v in rejected.items()})
     f, box_p, H = chosen.frame, chosen.box, np.linalg.inv(chosen.H_to_contact)
-    est, pa, pb = feats.homography(cf, f, ctx.seed)  # cached features: the inlier matches for QA
+    est, pa, pb, _ = feats.homography_near(cf, f, ctx.seed, box_c, p.local_scale)  # the inlier matches for QA
     img_p = feats.image(f)
     grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
     obj_mask, obj_score, source_name, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p, rate)

@@ -18,6 +18,7 @@ from egomine.geometry.homography import (
     check_homography,
     compose,
     estimate_from_features,
+    estimate_homography,
     homography_error_px,
     project_points,
 )
@@ -148,6 +149,25 @@ class RegionFeatures:
         """(estimate, matched points of a, of b) for H_ab."""
         c = self.cfg
         return estimate_from_features(self.get(a), self.get(b), c.ratio, c.estimator, c.threshold_px, seed)
+
+    def homography_near(self, a: int, b: int, seed: int, box_a: Box, local_scale: float):
+        """H_ab of the plane the object rests on: re-estimated from the matches within the object
+        box scaled by ``local_scale`` when there are enough of them (a raised board, a tray or a wall
+        nearby has its own homography, and the wide region's features may lie mostly there), else
+        the wide region's estimate. Returns (estimate, points of a, points of b, "local"|"wide")."""
+        est, pa, pb = self.homography(a, b, seed)
+        if local_scale <= 0 or len(pa) == 0:
+            return est, pa, pb, "wide"
+        x1, y1, x2, y2 = dets.scale_box(box_a, local_scale, self.size)
+        near = (pa[:, 0] >= x1) & (pa[:, 0] <= x2) & (pa[:, 1] >= y1) & (pa[:, 1] <= y2)
+        lim = self.cfg.limits
+        if near.sum() < 2 * lim.min_inliers:
+            return est, pa, pb, "wide"
+        c = self.cfg
+        local = estimate_homography(pa[near], pb[near], estimator=c.estimator, threshold_px=c.threshold_px, seed=seed)
+        if local.H is None or local.n_inliers < lim.min_inliers or local.inlier_ratio < lim.min_inlier_ratio:
+            return est, pa, pb, "wide"
+        return local, pa[near], pb[near], "local"
 
     def chain(self, frames_seq: list[int], seed: int) -> np.ndarray | None:
         """Product of the consecutive estimates along ``frames_seq``; None if a link finds no model."""
