@@ -13,7 +13,10 @@ weigh double because they test the result itself rather than an estimator's self
 
 from __future__ import annotations
 
+import json
 import math
+from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 # Default of --min-quality for export, ShardDataset and train: samples whose meta["quality"] is below
@@ -55,6 +58,12 @@ def factors(pre: dict[str, Any], seg: dict[str, Any], cor: dict[str, Any], conta
         "functional_mask_score": _clip(_num(seg, "functional_score"), 0.0),
         "correspondence": 0.8 if cor.get("method") == "same_frame" else _clip(_num(cor, "score"), 0.0),
     }
+    # The clean-view evidence of precontact (egomine.mining.cleanview): the object region's agreement
+    # with another view, and how many views agreed at all.
+    agreement = _num(pre, "agreement")
+    out["view_agreement"] = NEUTRAL if agreement is None else _clip((agreement - 0.5) / 0.5)
+    agreeing = _num(pre, "views_agreeing")
+    out["views_agreeing"] = NEUTRAL if agreeing is None else _clip(agreeing / 3.0)
     ev = evidence or {}
     if "snap_distance_rel" in ev:
         # Grasp points come from the hand's contour, so some snapping is normal; snapping across the object is not.
@@ -73,10 +82,60 @@ def factors(pre: dict[str, Any], seg: dict[str, Any], cor: dict[str, Any], conta
     return {k: round(v, 4) for k, v in out.items()}
 
 
-def quality(f: dict[str, float]) -> float:
+def quality(f: dict[str, float], calibration: dict | None = None) -> float:
+    """The probability that the sample is right (both part masks IoU >= 0.5 with the truth): a
+    logistic model of the factors' logarithms fitted on synthetic ground truth
+    (``calibration``, default the shipped ``egomine/data/quality_calibration.json``; see
+    ``fit_calibration``). Without a calibration: the weighted geometric mean of the factors."""
+    if not f:
+        return 0.0
+    cal = load_calibration() if calibration is None else calibration
+    if cal:
+        z = cal["bias"] + sum(w * math.log(max(FLOOR, f.get(k, NEUTRAL))) for k, w in cal["weights"].items())
+        return round(1.0 / (1.0 + math.exp(-max(-50.0, min(50.0, z)))), 4)
+    return geometric_quality(f)
+
+
+def geometric_quality(f: dict[str, float]) -> float:
     """Weighted geometric mean of the factors (0 for none)."""
     if not f:
         return 0.0
     wsum = sum(WEIGHTS.get(k, 1.0) for k in f)
     logs = sum(WEIGHTS.get(k, 1.0) * math.log(max(FLOOR, v)) for k, v in f.items())
     return round(math.exp(logs / wsum), 4)
+
+
+CALIBRATION_FILE = Path(__file__).parent / "data" / "quality_calibration.json"
+
+
+@lru_cache(maxsize=1)
+def load_calibration() -> dict | None:
+    """The shipped calibration ({"bias", "weights", ...}), or None where none is shipped."""
+    try:
+        return json.loads(CALIBRATION_FILE.read_text())
+    except FileNotFoundError:
+        return None
+
+
+def fit_calibration(rows: list[tuple[dict[str, float], bool]], l2: float = 1.0, iters: int = 50) -> dict:
+    """L2-regularised logistic regression of "right" on the log factors (Newton steps; numpy only).
+    ``rows``: (factors, right) per sample. Returns {"bias", "weights", "n", "n_right"}."""
+    import numpy as np
+
+    names = sorted({k for f, _ in rows for k in f})
+    X = np.array([[math.log(max(FLOOR, f.get(k, NEUTRAL))) for k in names] for f, _ in rows], np.float64)
+    y = np.array([float(r) for _, r in rows])
+    X1 = np.hstack([np.ones((len(X), 1)), X])
+    w = np.zeros(X1.shape[1])
+    reg = l2 * np.eye(X1.shape[1])
+    reg[0, 0] = 0.0  # the bias is not shrunk
+    for _ in range(iters):
+        p = 1.0 / (1.0 + np.exp(-np.clip(X1 @ w, -50, 50)))
+        grad = X1.T @ (p - y) + reg @ w
+        hess = X1.T @ (X1 * (p * (1 - p))[:, None]) + reg + 1e-9 * np.eye(len(w))
+        step = np.linalg.solve(hess, grad)
+        w -= step
+        if np.abs(step).max() < 1e-8:
+            break
+    return {"bias": round(float(w[0]), 6), "weights": {k: round(float(v), 6) for k, v in zip(names, w[1:], strict=True)},
+            "n": len(rows), "n_right": int(y.sum())}
