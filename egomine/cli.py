@@ -219,6 +219,29 @@ def cmd_bench(args) -> int:
     return bench_main(args.rest)
 
 
+def cmd_clips(args) -> int:
+    from fnmatch import fnmatch
+
+    from egomine.engine.context import DATASET_ITEM
+    from egomine.engine.runner import run_pipeline
+    from egomine.engine.store import Store
+    from egomine.mining.pairing import format_decisions, summarize
+
+    m = _manifest(args)
+    run_pipeline(m, "clips", progress=False)
+    store = Store(m.store_path)
+    rec = store.read_record("clips", store.latest_key("clips", DATASET_ITEM))
+    if rec is None or rec.status != "ok":
+        print(f"egomine: clips did not run: {rec.message if rec else 'no record'}", file=sys.stderr)
+        return EXIT_REFUSED
+    items = [it for it in store.get_json(rec.outputs["data"])["items"]
+             if not args.items or any(fnmatch(it["id"], pat) for pat in args.items)]
+    if args.explain:
+        print(format_decisions(items))
+    print(summarize(items))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="egomine", description=__doc__)
     p.add_argument("-v", "--verbose", action="count", default=0, help="-v: info (each skip), -vv: debug")
@@ -263,6 +286,12 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("-m", "--manifest", required=True)
     sc.add_argument("--tmp-age-s", type=float, default=3600.0, help="temp files older than this are removed")
     sc.set_defaults(func=cmd_scrub)
+
+    cl = sub.add_parser("clips", help="the takes of tools and what each was paired with (--explain: why)")
+    cl.add_argument("-m", "--manifest", required=True)
+    cl.add_argument("--items", nargs="+", help="take ids or glob patterns")
+    cl.add_argument("--explain", action="store_true", help="one line per take: its decision and why")
+    cl.set_defaults(func=cmd_clips)
 
     b = sub.add_parser("bench", help="accuracy and speed against synthetic ground truth")
     b.add_argument("rest", nargs=argparse.REMAINDER)
