@@ -282,3 +282,12 @@ def format_decisions(items: Sequence[dict]) -> str:
         lines.append(f"{it['id']:<16} {it['tool']:<11} {p.get('code', '?'):<18} '{take.get('narration', '')}': "
                      f"{p.get('why', '')}" + (f" [not a use: {rej}]" if rej else ""))
     return "\n".join(lines)
+
+
+def summarize(items: Sequence[dict]) -> str:
+    """How many takes ended each way: 'N takes of tools: paired 12, ended_by_release 30, ...'."""
+    counts: dict[str, int] = {}
+    for it in items:
+        code = (it.get("pairing") or {}).get("code", "?")
+        counts[code] = counts.get(code, 0) + 1
+    return f"{len(items)} takes of tools: " + ", ".join(f"{c} {k}" for c, k in sorted(counts.items()))

@@ -1,0 +1,48 @@
+"""The clips stage: items carry the pairing decision, numbers count them, -v logs them."""
+
+from __future__ import annotations
+
+import logging
+
+from egomine.engine import runner
+from egomine.engine.context import DATASET_ITEM
+from egomine.engine.store import Store
+from egomine.synth.truth import load_ground_truth
+from tests.conftest import make_manifest
+
+
+def _clips(m) -> dict:
+    store = Store(m.store_path)
+    rec = store.read_record("clips", store.latest_key("clips", DATASET_ITEM))
+    return {"numbers": rec.numbers, "items": {it["id"]: it for it in store.get_json(rec.outputs["data"])["items"]}}
+
+
+def test_synthetic_takes_pair_with_their_true_use(synth_root, tmp_path, caplog):
+    # The demo's narrations name the tool in the use ("cut bread with knife"): they keep pairing.
+    m = make_manifest(synth_root, tmp_path / "store")
+    with caplog.at_level(logging.INFO, logger="stages.clips"):
+        runner.run_pipeline(m, "clips", progress=False)
+    out = _clips(m)
+    truth = load_ground_truth(synth_root)
+    assert sorted(out["items"]) == sorted(truth)
+    for item_id, gt in truth.items():
+        it = out["items"][item_id]
+        assert (it["use"] or {}).get("narration_id") == gt.tooluse_narration_id
+        assert it["pairing"]["code"] == ("paired" if gt.tooluse_narration_id else "no_use_before_end")
+        assert it["affordance"] == gt.functional_affordance
+        assert any(item_id in r.getMessage() and it["pairing"]["why"] in r.getMessage() for r in caplog.records)
+    n = out["numbers"]
+    assert n["paired"] == sum(1 for gt in truth.values() if gt.tooluse_narration_id) == n["items"] - n["without_use"]
+
+
+def test_extra_use_verbs_from_the_manifest_change_the_key_and_the_pairing(synth_root, tmp_path):
+    # Extra rows are part of the stage key: a new record (no synthetic narration uses "whittle").
+    base = make_manifest(synth_root, tmp_path / "store")
+    runner.run_pipeline(base, "clips", progress=False)
+    extra = make_manifest(synth_root, tmp_path / "store", stages={"clips": {
+        "extra_use_verbs": [{"verb": "whittle", "tools": "knife", "affordance": "cut"}]}})
+    store = Store(base.store_path)
+    before = store.latest_key("clips", DATASET_ITEM)
+    runner.run_pipeline(extra, "clips", progress=False)
+    assert store.latest_key("clips", DATASET_ITEM) != before
+    assert _clips(extra)["items"].keys() == _clips(base)["items"].keys()
