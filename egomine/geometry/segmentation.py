@@ -142,6 +142,28 @@ def _grabcut(
     return main_components(out, _PART_MIN_FRAC, part_gap_px) if part_gap_px > 0 else largest_component(out)
 
 
+def grabcut_rect(image: np.ndarray, box: Box, iters: int = 5) -> np.ndarray:
+    """Plain ``cv2.grabCut`` initialised with the box as its rectangle on the whole image (the colour
+    models from the box and from everything outside it), its largest component: the fallback where
+    the crop-based :func:`segment_in_box` finds nothing."""
+    image = _check_image(image)
+    h, w = image.shape[:2]
+    x1, y1 = max(0, int(round(box[0]))), max(0, int(round(box[1])))
+    x2, y2 = min(w - 1, int(round(box[2]))), min(h - 1, int(round(box[3])))
+    out = np.zeros((h, w), bool)
+    if x2 - x1 < 2 or y2 - y1 < 2 or (x2 - x1 + 1) * (y2 - y1 + 1) >= h * w:
+        return out
+    gc = np.zeros((h, w), np.uint8)
+    cv2.setRNGSeed(0)
+    bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
+    try:
+        cv2.grabCut(image, gc, (x1, y1, x2 - x1, y2 - y1), bgd, fgd, max(1, iters), cv2.GC_INIT_WITH_RECT)
+    except cv2.error:
+        return out
+    out = np.isin(gc, (cv2.GC_FGD, cv2.GC_PR_FGD))
+    return largest_component(out) if out.any() else out
+
+
 def refine_boundary(
     image: np.ndarray,
     mask: np.ndarray,
