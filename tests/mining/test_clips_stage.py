@@ -46,3 +46,21 @@ def test_extra_use_verbs_from_the_manifest_change_the_key_and_the_pairing(synth_
     runner.run_pipeline(extra, "clips", progress=False)
     assert store.latest_key("clips", DATASET_ITEM) != before
     assert _clips(extra)["items"].keys() == _clips(base)["items"].keys()
+
+
+def test_clips_explain_prints_each_take_and_why(synth_root, tmp_path, capsys):
+    import yaml
+
+    from egomine.cli import main
+
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump({"name": "t", "store": str(tmp_path / "store"), "dataset": {
+        "root": str(synth_root), "narrations": ["EPIC_100_train.csv"], "verb_classes": "EPIC_100_verb_classes.csv",
+        "noun_classes": "EPIC_100_noun_classes.csv", "video_info": "EPIC_100_video_info.csv"}}))
+    assert main(["clips", "-m", str(path), "--explain"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    truth = load_ground_truth(synth_root)
+    for item_id, gt in truth.items():
+        line = next(ln for ln in out if ln.startswith(item_id))
+        assert ("paired with " + gt.tooluse_narration_id) in line if gt.tooluse_narration_id else "no fitting verb" in line
+    assert out[-1].startswith(f"{len(truth)} takes of tools: ")
