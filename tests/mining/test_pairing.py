@@ -52,6 +52,21 @@ def test_a_use_that_does_not_name_the_tool_pairs():
     assert d.record()["gap_s"] == 5.0 and "V_2" in d.why
 
 
+@pytest.mark.parametrize("tool,use,target", [("knife", "cut", "onion"), ("knife", "slice", "bread"),
+                                              ("spoon", "scoop", "food"), ("spoon", "stir", "food"),
+                                              ("spatula", "mix", "onion"), ("fork", "mix", "meat"),
+                                              ("mug", "pour", "water"), ("cup", "pour", "water")])
+@pytest.mark.parametrize("between", [None, ("open", "fridge"), ("wash", "hand")])
+def test_epic_style_scripts_pair_take_and_use(tool, use, target, between):
+    # The synthetic `wild` preset's script: the use names its target only, the put-down follows.
+    specs = [(0, f"take {tool}", "take", tool)]
+    if between:
+        specs.append((1.5, " ".join(between), *between))
+    specs += [(3, f"{use} {target}", use, target), (6, f"put down {tool}", "put-down", tool)]
+    d = decide(rows(*specs))["V_0"]
+    assert (d.code, d.use.narration) == ("paired", f"{use} {target}")
+
+
 def test_a_use_that_names_the_tool_as_instrument_still_pairs():
     d = decide(rows((0, "pick up spoon", "pick-up", "spoon"), (3, "scoop food with spoon", "scoop", "food", "spoon")))
     assert d["V_0"].use.narration_id == "V_1" and d["V_0"].affordance(vocab.default()) == "scoop"
