@@ -26,7 +26,7 @@ from egomine.geometry.sampling import snap_into_mask
 from egomine.geometry.segmentation import object_coloured
 from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, ViewCandidate, choose_view, hand_track, score_views
-from egomine.mining.contact import covered_region, grasp_points_in
+from egomine.mining.contact import grasp_from_cover
 from egomine.mining.critical import annotated_first, annotated_precontact
 from egomine.mining.plate import change_mask, plate_frames
 from egomine.mining.precontact import (
@@ -210,19 +210,20 @@ def run(ctx) -> Outcome:
     # Where the hand lies on the object at contact, seen in the clean view: the grasp. Points spread
     # over it are distinct and inside the object even on a 3 px handle, where snapping the contour
     # points sends them all to one pixel.
-    covered = covered_region(solid, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), H)
-    grasp_source = "snapped_contour"
-    if covered.sum() >= p.min_cover_frac * solid.sum():
-        snapped = grasp_points_in(covered, grasp, len(grasp), p.snap_erode_px).astype(np.float64)
-        moved = np.ones(len(snapped), bool)
-        grasp_source = "hand_cover"
+    from_cover, grasp_source, covered_px = grasp_from_cover(
+        solid, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H, grasp,
+        erode_px=p.snap_erode_px, min_frac=p.min_cover_frac)
+    if from_cover is not None:
+        snapped, moved = from_cover, np.ones(len(from_cover), bool)
+    else:
+        grasp_source = "snapped_contour"
     data = {
         "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": H, "object_box": box_p,
         "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,
         "matches_contact": pa[est.inliers] if len(pa) else [], "matches_pre": pb[est.inliers] if len(pb) else [],
         "object_mask_score": obj_score, "object_mask_source": source_name,
         "precontact_source": "fho" if f in annotated else "detections", "candidates": rows,
-        "grasp_source": grasp_source, "covered_px": int(covered.sum()),
+        "grasp_source": grasp_source, "covered_px": covered_px,
         "view_choice": why,
     }
     row = next(r for r in rows if r["frame"] == f)

@@ -51,13 +51,26 @@ def hand_track(frames: dict[int, FrameDetections], side: HandSide | int, max_gap
     return out
 
 
+def entry_edge(box: Box, size: tuple[int, int]) -> str:
+    """The frame edge a hand's forearm enters from: the nearest of bottom, left and right."""
+    w, h = size
+    edges = {"bottom": h - 1 - box[3], "left": box[0], "right": w - 1 - box[2]}
+    return min(edges, key=edges.get)
+
+
+def wrist_point(box: Box, size: tuple[int, int]) -> tuple[float, float]:
+    """The middle of the hand box's side that faces the arm's entry edge."""
+    x1, y1, x2, y2 = box
+    return {"bottom": ((x1 + x2) / 2, y2), "left": (x1, (y1 + y2) / 2),
+            "right": (x2, (y1 + y2) / 2)}[entry_edge(box, size)]
+
+
 def arm_polygon(box: Box, size: tuple[int, int]) -> np.ndarray:
     """The hand box and the band from it to the nearest of the bottom, left and right frame edges
     (a forearm enters from there; never from the top in egocentric views), as a convex polygon."""
     w, h = size
     x1, y1, x2, y2 = box
-    edges = {"bottom": h - 1 - y2, "left": x1, "right": w - 1 - x2}
-    edge = min(edges, key=edges.get)
+    edge = entry_edge(box, size)
     if edge == "bottom":
         far = [(x1, h - 1.0), (x2, h - 1.0)]
     elif edge == "left":

@@ -7,6 +7,7 @@ import numpy as np
 
 from egomine.geometry.masks import largest_contour
 from egomine.geometry.sampling import farthest_point_sampling, interior, nearest_to
+from egomine.mining.cleanview import wrist_point
 from egomine.types import Box, box_centre
 
 
@@ -56,3 +57,52 @@ def grasp_points_in(region: np.ndarray, near: np.ndarray, k: int, erode_px: int)
     centre = np.asarray(near, np.float32).reshape(-1, 2).mean(0)
     start = int(np.argmin(((pix - centre) ** 2).sum(1)))
     return pix[farthest_point_sampling(pix, min(k, len(pix)), start=start)]
+
+
+def fingers_mask(hand_mask: np.ndarray, hand_box: Box) -> np.ndarray:
+    """The distal half of the hand: its pixels farther from the wrist (egomine.mining.cleanview.
+    wrist_point) than the median. A hand takes a mug by the handle with its fingers while the palm
+    lies against the body; the fingers' cover is the grasp."""
+    h, w = hand_mask.shape
+    ys, xs = np.nonzero(hand_mask)
+    out = np.zeros_like(hand_mask, dtype=bool)
+    if len(xs) == 0:
+        return out
+    wx, wy = wrist_point(hand_box, (w, h))
+    d = np.hypot(xs - wx, ys - wy)
+    keep = d >= np.median(d)
+    out[ys[keep], xs[keep]] = True
+    return out
+
+
+def wrappable(mask: np.ndarray, width_px: float) -> np.ndarray:
+    """Pixels of ``mask`` on parts thinner than ``width_px``: nothing within ``width_px`` of them
+    lies ``width_px / 2`` deep inside the mask. A cup's body near its rim is not thin (its interior
+    is near); the loop of its handle, away from the body, is."""
+    r = max(1, int(round(width_px)))
+    dist = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    deepest = cv2.dilate(dist, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    return mask & (deepest < width_px / 2)
+
+
+def grasp_from_cover(solid: np.ndarray, hand_mask_contact: np.ndarray, hand_box: Box, H_contact_to_pre: np.ndarray,
+                     projected: np.ndarray, *, erode_px: int, min_frac: float,
+                     wrap_frac: float = 0.5) -> tuple[np.ndarray | None, str, int]:
+    """Grasp points in the pre-contact view from where the hand lies on the object at contact.
+
+    Fingers close around what is thin enough to wrap (``wrappable`` at ``wrap_frac`` of the hand
+    box's shorter side: a handle, not a cup's body that the palm rests against), so the covered
+    region is taken in this order, the first that is at least ``min_frac`` of the object: the
+    fingers' cover of wrappable parts, the hand's cover of them, the fingers' cover, the hand's.
+    Returns (points or None, source, covered px); None where the hand covers too little."""
+    need = max(1.0, min_frac * solid.sum())
+    width = wrap_frac * min(hand_box[2] - hand_box[0], hand_box[3] - hand_box[1])
+    thin = wrappable(solid, width)
+    fingers = covered_region(solid, fingers_mask(hand_mask_contact, hand_box), H_contact_to_pre)
+    hand = covered_region(solid, hand_mask_contact, H_contact_to_pre)
+    for source, region in (("finger_cover_thin", fingers & thin), ("hand_cover_thin", hand & thin),
+                           ("finger_cover", fingers), ("hand_cover", hand)):
+        if region.sum() >= need:
+            pts = grasp_points_in(region, projected, len(projected), erode_px).astype(np.float64)
+            return pts, source, int(region.sum())
+    return None, "none", 0
