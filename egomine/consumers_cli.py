@@ -84,7 +84,7 @@ def _held_out(index, entries, args) -> tuple[set[str], str]:
         split = split_from_json(doc.get("split") or {}, str(path))
         return set(split.test_ids), f"the test items of {path}"
     split = _split(index, entries, args)
-    return set(split.test_ids), f"a {split.by}-disjoint test split of {args.test_fraction}"
+    return set(split.test_ids), f"{split.by}-disjoint split, test fraction {args.test_fraction}"
 
 
 def cmd_train(args) -> int:

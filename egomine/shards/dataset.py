@@ -2,10 +2,10 @@
 
 Items are dicts: ``image`` float32 3xHxW RGB in [0, 1], ``label`` int64 HxW (0 background,
 i+1 = ``meta["affordances"][i]``), ``depth`` float32 1xHxW in [0, 1] (16-bit value / 65535;
-present only when the sample has depth) and ``meta``: the metadata fields of :data:`ITEM_META`,
-made safe for torch's default collate (no None: None values are ``""``, a missing quality is 0.0;
-nested dicts keep their plain values; no variable-length lists but ``affordances``, which has one
-length per egomine run). ``dataset.metadata(i)`` is the sample's full metadata.
+present only when the sample has depth) and ``meta``: a fixed schema of the sample's metadata
+(:func:`collate_safe_meta`: no None, no variable-length lists but ``affordances``, which has one
+length per egomine run) so torch's default collate batches it. ``dataset.metadata(i)`` is the
+sample's full metadata (points, boxes, scores, stage keys).
 With ``resize=N`` (and no augmentation) every item is resized to NxN, so batches stack.
 
 Shards are opened lazily in whichever process reads them, so the dataset pickles to DataLoader
@@ -31,24 +31,22 @@ from egomine.shards.index import SampleEntry, ShardIndex
 
 RESIZE = 476
 CROP = 448
-# Metadata fields an item carries (collate-safe); the rest is in ShardDataset.metadata(i).
-ITEM_META = ("sample_id", "noun", "video_id", "affordances", "quality", "depth_source", "narrations", "frames")
+# The metadata an item carries: one fixed schema, so torch's default collate batches any samples.
+STRING_META = ("sample_id", "noun", "video_id", "depth_source")
+NESTED_META = {"narrations": ("take", "use"), "frames": ("contact", "precontact")}
 
 
 def collate_safe_meta(meta: dict[str, Any]) -> dict[str, Any]:
-    """The :data:`ITEM_META` fields ``meta`` has, None as "" (``affordances`` and ``quality`` always)."""
-
-    def clean(v: Any) -> Any:
-        if v is None:
-            return ""
-        if isinstance(v, dict):
-            return {str(k): clean(x) for k, x in v.items() if not isinstance(x, list | tuple)}
-        return v
-
-    out = {k: clean(meta[k]) for k in ITEM_META if k in meta and k not in ("affordances", "quality")}
+    """Fixed-schema metadata for an item: strings ("" when absent or None), ``affordances`` (list of
+    str), ``quality`` (float, 0.0 when absent), ``narrations`` {take, use} (str) and ``frames``
+    {contact, precontact} (int, -1 when absent)."""
+    out: dict[str, Any] = {k: "" if meta.get(k) is None else str(meta[k]) for k in STRING_META}
     out["affordances"] = [str(a) for a in meta.get("affordances", [])]
     q = meta.get("quality")
     out["quality"] = float(q) if isinstance(q, int | float) else 0.0
+    narr, frames = meta.get("narrations") or {}, meta.get("frames") or {}
+    out["narrations"] = {k: "" if narr.get(k) is None else str(narr[k]) for k in NESTED_META["narrations"]}
+    out["frames"] = {k: int(frames[k]) if isinstance(frames.get(k), int) else -1 for k in NESTED_META["frames"]}
     return out
 
 
