@@ -10,7 +10,8 @@ spatula taken later for a stir; for a pour, any container taken later, the kettl
 within ``max_gap_s`` of the take wins.
 
 Roles come from the narration's words: a noun after "with/using/by" is the instrument, after
-"into/in/onto/on/to/over" the receptacle, after "from/off/out of" the source, otherwise the object.
+"into/in/onto/on/to/over" the receptacle, after "from/off/out of" the source, otherwise the object;
+of two nouns in a row the last is the head ("frying pan" is a pan, "pan lid" a lid).
 """
 
 from __future__ import annotations
@@ -34,8 +35,7 @@ PARTICLES = frozenset("down up back away around together again aside apart".spli
 SOFT_PARTICLES = frozenset("off out over".split())  # particles right after the verb, else prepositions
 SKIP = frozenset(
     "a an the some his her its their this that these those another other of and or one two three four five "
-    "both all each few more half piece pieces bit bits slice slices remaining rest still continue "
-    "continuing keep then also just".split())
+    "both all each few more remaining still continue continuing keep then also just".split())
 PRONOUNS = frozenset("it them they".split())
 MAX_REJECTED = 5
 
@@ -141,19 +141,19 @@ class Pairer:
     def parse(self, n: Narration, mine_tool: str | None = None, mine: bool = True) -> Parsed:
         """Roles of the nouns after the narration's verb; a word naming ``mine_tool`` is the held
         tool when ``mine``."""
-        words = re.findall(r"[a-z][a-z'-]*", n.narration.lower())
+        words = re.findall(r"[a-z][a-z'-]*|,", n.narration.lower())
         head = n.verb.strip().lower().split("-", 1)[0]
         start = next((i + 1 for i, w in enumerate(words) if w == head or lemma(w) == head
                       or (len(head) >= 4 and w.startswith(head[:-1]))), 0)
-        role, just_after, pronoun, out = "object", True, False, []
-        for w in words[start:]:
+        role, just_after, pronoun, out, last = "object", True, False, [], -2
+        for k, w in enumerate(words[start:]):
             if w in PARTICLES or (just_after and w in SOFT_PARTICLES):
                 continue
             just_after = False
             if w in PREPOSITIONS:
                 role = PREPOSITIONS[w]
                 continue
-            if w in SKIP or w in ("c",):
+            if w in SKIP or w in ("c", ","):
                 continue
             if w in PRONOUNS:
                 pronoun = pronoun or role == "object"
@@ -162,7 +162,10 @@ class Pairer:
             if tool is None and self.nouns is not None:
                 cid = self.nouns.id_of(w)
                 tool = self.vocab.tool_of(self.nouns.key(cid), exact=True) if cid is not None else None
+            if last == k - 1:  # "pan lid": the noun before the head is a modifier, not the pan
+                out[-1] = Mention(out[-1].word, out[-1].role, None)
             out.append(Mention(w, role, tool, mine and tool is not None and tool == mine_tool))
+            last = k
         return Parsed(tuple(out), pronoun)
 
     # -- pairing ------------------------------------------------------------------------------

@@ -91,6 +91,15 @@ def test_a_put_with_no_object_releases_the_last_thing_taken():
     assert d["V_0"].use.narration_id == "V_3"
 
 
+def test_the_head_of_a_compound_is_what_is_put_down():
+    # "pan lid" is a lid; "bits" is an object of its own, not a put-down with none.
+    d = decide(rows((0, "pick up pan", "pick-up", "pan"), (2, "put down pan lid", "put-down", "lid"),
+                    (4, "throw away bits", "throw", "bit"), (6, "drain pasta", "drain", "pasta")))["V_0"]
+    assert d.use.narration_id == "V_3"
+    d = decide(rows((0, "take rolling pin", "take", "pin:rolling"), (2, "roll dough", "roll", "dough")))["V_0"]
+    assert (d.tool, d.use.narration_id) == ("rolling_pin", "V_1")
+
+
 def test_the_tool_as_target_or_receptacle_is_not_a_use():
     d = decide(rows((0, "take cup", "take", "cup"), (3, "pour washing up liquid into cup", "pour-into", "liquid", "cup"),
                     (8, "pour water from cup", "pour", "water", "cup")))["V_0"]
