@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
-from egomine.errors import EgomineError
+from egomine.errors import EXIT_ITEMS_FAILED, EgomineError
 
 
 def _manifest(args):
@@ -17,25 +18,37 @@ def cmd_qa(args) -> int:
     from egomine.qa.recording import write_recording
 
     m = _manifest(args)
+    problems: list[tuple[str, str]] = []
     out = write_recording(m, Path(args.out or m.store_path / f"qa-{m.name}.rrd"), items=args.items,
-                          spawn=args.spawn, serve=args.serve, stride=args.stride)
-    print(f"rerun recording written to {out}  (open it with: rerun {out})")
+                          spawn=args.spawn, serve=args.serve, stride=args.stride, problems=problems)
+    print(f"rerun recording written to {out}  (open it with: rerun {out}; one recording per item, worst first)")
+    if args.screenshot:
+        from egomine.qa.screenshot import screenshot
+
+        print(f"screenshot of the first item written to {screenshot(out, Path(args.screenshot))}")
+    if problems:
+        print(f"qa: {len(problems)} item(s) could not be recorded (listed above; their recordings say why)",
+              file=sys.stderr)
     if args.serve:
         import time
 
-        print("serving on rerun+http://localhost:9876/proxy; Ctrl-C to stop")
+        print("serving over gRPC (see the URL above); Ctrl-C to stop")
         while True:
             time.sleep(3600)
-    return 0
+    return EXIT_ITEMS_FAILED if problems else 0
 
 
 def cmd_report(args) -> int:
     from egomine.qa.report import write_report
 
     m = _manifest(args)
-    out = write_report(m, Path(args.out or m.store_path / f"report-{m.name}.html"), seed=args.seed)
+    problems: list[tuple[str, str]] = []
+    out = write_report(m, Path(args.out or m.store_path / f"report-{m.name}.html"), seed=args.seed, problems=problems)
     print(f"report written to {out}")
-    return 0
+    if problems:
+        print(f"report: {len(problems)} item(s) or sample(s) could not be read (listed above and in the report)",
+              file=sys.stderr)
+    return EXIT_ITEMS_FAILED if problems else 0
 
 
 def _qualities(m) -> dict[str, float]:
@@ -74,6 +87,8 @@ def add_commands(sub) -> None:
     q.add_argument("--spawn", action="store_true", help="also stream to a newly spawned rerun viewer")
     q.add_argument("--serve", action="store_true", help="also serve the recording over gRPC for a viewer")
     q.add_argument("--stride", type=int, default=1, help="log every n-th window frame (key frames always)")
+    q.add_argument("--screenshot", metavar="PNG", help="also save a screenshot of the first (worst) item in the "
+                   "viewer, run headless (needs a Vulkan driver, e.g. Mesa's lavapipe: mesa-vulkan-drivers)")
     q.set_defaults(func=cmd_qa)
 
     r = sub.add_parser("report", help="write a self-contained HTML report of a run")

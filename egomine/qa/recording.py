@@ -1,40 +1,47 @@
-"""A rerun recording (.rrd) of every mining decision, per item, on a ``frame`` timeline.
+"""A rerun recording (.rrd) a reviewer can work in: one recording per item, worst quality first.
 
-Entity layout (``<id>`` is the item id; the timeline ``frame`` is the source's own frame number)::
+Every item is its own recording (application ``egomine-qa``, recording id ``<manifest>-<rank>-<item>``)
+in one file, so items never share a timeline or an entity tree. rerun lists the items as the
+segments of a dataset (``rerun FILE`` opens the first, the worst; the dataset's table lists them
+all with their quality, to click through; in a streamed viewer Ctrl+Alt+Down steps to the next).
+One blueprint (``egomine.qa.layout``) lays out every item. Entity layout of each recording::
 
-    item/<id>/frame                    the frame (JPEG), every ``stride``-th frame of the windows + key frames
-    item/<id>/frame/boxes              hand boxes labelled with side and contact state, object boxes
-    item/<id>/frame/contact_points     sampled contact points, at the contact frame
-    item/<id>/precontact/image         the take pre-contact frame, with .../grasp_points (projected and
-                                       snapped), .../functional_point, .../object_box and .../masks
-                                       (graspable 1 and functional 2 as a SegmentationImage)
-    item/<id>/matches/image            contact | pre-contact side by side, .../inliers as line strips
-    item/<id>/tooluse/image            the tool-use pre-contact frame, .../masks (tool 3, target 4), .../boxes
-    item/<id>/correspond/image         tool-use frame | take pre-contact frame, .../link from the functional
-                                       point to its correspondence
-    item/<id>/precontact/image/grasps/<mode>
-                                       grasp_eval's grasps (task, handover, baseline): contact pairs as line
-                                       segments with their contact points, labelled with mode, rank and score
-    item/<id>/grasp                    the same grasps in 3D, camera frame (RDF, metres): .../cloud the
-                                       back-projected object region, .../<mode>/gripper fingers and palm as
-                                       Boxes3D, .../<mode>/approach Arrows3D, .../<mode>/contacts Points3D
-    item/<id>/numbers/<stage>/<name>   each stage's recorded numbers as scalars, at the stage's frame
-    item/<id>/status                   a text document: each stage's status, reason and numbers
+    contact         the contact frame; .../hand_mask (class 5), .../hand_box, .../object_box, .../points
+    precontact      the chosen pre-contact frame; .../masks (graspable 1, functional 2), .../object_box,
+                    .../grasp_points (snapped), .../grasp_points_projected, .../functional_point
+    crop            the shard's crop as the trainer reads it; .../label (its label map), .../points
+    card            item id, quality, the ``egomine review --reject`` command, stage outcomes, skip reasons
+    numbers         every stage's numbers and the quality factors, as tables
+    evidence/...    per-frame series on the ``frame`` timeline: hand-object clearance, and every numeric
+                    per-frame record a stage stored (egomine.qa.series)
+    window          the window frames (every ``stride``-th, key frames always) on ``frame``, .../hands, .../objects
+    matches, tooluse, correspond, grasps2d, grasp
+                    homography inliers, the tool-use frame and masks, the functional point's
+                    correspondence, grasp_eval's grasps in the image and in 3D (camera frame, RDF, metres)
 
-The annotation context (class ids and colours of the masks) is logged once, static, at the root.
-No wall-clock time is logged: ``frame`` is the only timeline.
+Decisions are static (shown whatever the time cursor); ``frame`` (the source's own frame numbers) is
+the only timeline. An item that cannot be recorded (a missing frame, a corrupt record) becomes a
+recording whose card says why, is printed on stderr, and the others are recorded; the file is
+written to a temporary name and renamed, so a failed run never leaves a partial .rrd.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 import rerun as rr
 
-from egomine.engine.context import StageResult
+from egomine.engine.context import Item, StageResult
 from egomine.engine.results import item_results, manifest_items
 from egomine.engine.runner import select_items
 from egomine.errors import EgomineError
@@ -42,16 +49,31 @@ from egomine.geometry.masks import png_to_mask
 from egomine.grasp.pose import gripper_boxes_3d
 from egomine.manifest import Manifest
 from egomine.mining import dets
-from egomine.types import HandSide, HandState
+from egomine.qa import layout as L
+from egomine.qa.review import decisions
+from egomine.qa.series import frame_records, hand_clearance
+from egomine.types import HandSide
 
-CLASSES = [(0, "background", (0, 0, 0, 0)), (1, "graspable", (40, 200, 60, 150)),
-           (2, "functional", (230, 60, 200, 150)), (3, "tool", (250, 170, 30, 140)),
-           (4, "target", (60, 140, 250, 140))]
+APP_ID = "egomine-qa"
+CLASSES = [(0, "background", (0, 0, 0, 0)), (1, "graspable", (40, 230, 60, 255)),
+           (2, "functional", (240, 50, 210, 255)), (3, "tool", (250, 170, 30, 255)),
+           (4, "target", (60, 140, 250, 255)), (5, "hand", (40, 220, 240, 255))]
+MASK_OPACITY = 0.6
 HAND_RGB = {HandSide.LEFT: (60, 160, 255), HandSide.RIGHT: (255, 120, 40)}
-OBJECT_RGB = (250, 230, 60)
+OBJECT_RGB, HAND_BOX_RGB, CONTACT_RGB, GRASP_PT_RGB = (250, 230, 60), (40, 220, 240), (255, 40, 40), (255, 255, 255)
 GRASP_RGB = {"task": (40, 200, 60), "handover": (230, 60, 200), "baseline": (160, 160, 160)}
-# Grasps drawn per mode (best first): enough to see the spread, few enough to read.
-GRASPS_DRAWN = 5
+FOCUS_ASPECT = 0.85  # width / height of the contact and pre-contact panes of the layout
+GRASPS_DRAWN = 5  # grasps drawn per mode (best first): enough to see the spread, few enough to read
+
+
+@dataclass
+class Entry:
+    """An item in review order, with its results (None when they cannot be read) and quality."""
+
+    item: Item
+    res: dict[str, StageResult] | None
+    quality: float | None
+    error: str | None = None
 
 
 def _jpeg(img: np.ndarray, quality: int) -> rr.EncodedImage:
@@ -61,18 +83,9 @@ def _jpeg(img: np.ndarray, quality: int) -> rr.EncodedImage:
     return rr.EncodedImage(contents=buf.tobytes(), media_type="image/jpeg")
 
 
-def _boxes(d) -> rr.Boxes2D:
-    boxes, labels, colors = [], [], []
-    for h in d.hands:
-        boxes.append(h.box)
-        labels.append(f"{h.side.name.lower()} hand {HandState(h.state).name.lower()} {h.score:.2f}")
-        colors.append(HAND_RGB[h.side])
-    for o in d.objects:
-        boxes.append(o.box)
-        labels.append(f"object {o.score:.2f}")
-        colors.append(OBJECT_RGB)
-    return rr.Boxes2D(array=np.asarray(boxes, np.float64).reshape(-1, 4), array_format=rr.Box2DFormat.XYXY,
-                      labels=labels, colors=colors)
+def _box(box, label: str, color, show: bool = True) -> rr.Boxes2D:
+    return rr.Boxes2D(array=np.asarray(box, np.float64).reshape(-1, 4), array_format=rr.Box2DFormat.XYXY,
+                      labels=label, colors=color, show_labels=show)
 
 
 def _side_by_side(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -88,162 +101,293 @@ def _labels(shape, masks: list[tuple[int, np.ndarray]]) -> np.ndarray:
     return out
 
 
+def focus_region(boxes, shape: tuple[int, ...], *, scale: float = 1.8, aspect: float = FOCUS_ASPECT,
+                 min_h: float = 96.0) -> tuple[int, int, int, int]:
+    """The region (x0, y0, x1, y1) of a ``shape`` frame around ``boxes`` (XYXY), ``scale`` times their
+    extent, of width/height ``aspect`` where the frame allows it: what a decision pane shows."""
+    b = np.asarray(boxes, np.float64).reshape(-1, 4)
+    hi, wi = shape[:2]
+    cx, cy = (b[:, 0].min() + b[:, 2].max()) / 2, (b[:, 1].min() + b[:, 3].max()) / 2
+    h = min(hi, max(min_h, (b[:, 3].max() - b[:, 1].min()) * scale, (b[:, 2].max() - b[:, 0].min()) * scale / aspect))
+    w = min(wi, h * aspect)
+    x0, y0 = int(np.clip(round(cx - w / 2), 0, wi - round(w))), int(np.clip(round(cy - h / 2), 0, hi - round(h)))
+    return x0, y0, x0 + round(w), y0 + round(h)
+
+
+def _seg(labels: np.ndarray) -> rr.SegmentationImage:
+    return rr.SegmentationImage(labels, opacity=MASK_OPACITY)
+
+
 def _pts(v) -> np.ndarray:
     return np.asarray(v, np.float64).reshape(-1, 2)
 
 
+def _shown(path: Path | None) -> str:
+    """A manifest path as a user would type it: relative to the working folder when under it."""
+    if path is None:
+        return "MANIFEST"
+    rel = os.path.relpath(path)
+    return str(path) if rel.startswith("..") else rel
+
+
 class _ItemLogger:
-    def __init__(self, rec: rr.RecordingStream, run, item, res: dict[str, StageResult], stride: int, quality: int):
-        self.rec, self.item, self.res, self.stride, self.q = rec, item, res, stride, quality
-        self.base = f"item/{item.id}"
-        self.frames = run.dataset.frames(item.data["video_id"])
+    def __init__(self, rec: rr.RecordingStream, run, manifest: Manifest, entry: Entry, rank: int, n: int,
+                 stride: int, quality: int, decision: str):
+        self.rec, self.run, self.m, self.e, self.item = rec, run, manifest, entry, entry.item
+        self.res = entry.res or {}
+        self.rank, self.n, self.stride, self.q, self.decision = rank, n, stride, quality, decision
+        self.series: dict[str, bool] = {}  # name -> all values in [0, 1]
+        self.region = None
+        self._frames = None
 
-    def at(self, frame: int) -> None:
-        self.rec.set_time("frame", sequence=int(frame))
+    @property
+    def frames(self):
+        if self._frames is None:
+            self._frames = self.run.dataset.frames(self.item.data["video_id"])
+        return self._frames
 
-    def log(self, path: str, obj, frame: int | None = None) -> None:
-        if frame is not None:
-            self.at(frame)
-        self.rec.log(f"{self.base}/{path}", obj)
+    def log(self, path: str, obj) -> None:
+        self.rec.log(path, obj, static=True)
 
     def ok(self, name: str) -> StageResult | None:
         r = self.res.get(name)
         return r if r is not None and r.ok else None
 
-    def key_frames(self) -> dict[str, int]:
-        out = {"take_start": self.item.data["take"]["start_frame"]}
-        for name, field in (("contact", "contact_frame"), ("precontact", "precontact_frame"),
-                            ("tooluse", "precontact_frame")):
-            if (r := self.ok(name)) is not None:
-                out[name] = r.data[field]
-        return out
+    # -- the decision -------------------------------------------------------------------------------
+    def log_card(self, error: str | None = None) -> None:
+        it, take = self.item, self.item.data.get("take", {})
+        q = "none" if self.e.quality is None else f"{self.e.quality:.3f}"
+        keys = {n: r.data[f] for n, f in (("contact", "contact_frame"), ("pre-contact", "precontact_frame"),
+                                          ("tool use", "precontact_frame"))
+                if (r := self.ok(n.replace("-", "").replace(" ", ""))) is not None}
+        frames = " · ".join(f"{n} #{f}" for n, f in keys.items())
+        if "contact" in keys and "pre-contact" in keys:
+            frames = frames.replace(f"pre-contact #{keys['pre-contact']}", f"pre-contact #{keys['pre-contact']} "
+                                    f"({keys['contact'] - keys['pre-contact']} before)")
+        ok = [n for n, r in self.res.items() if r.ok]
+        other = [f"**{n} {r.record.status}**" + (f": {r.record.reason}" if r.record.reason else "")
+                 for n, r in self.res.items() if not r.ok]
+        lines = [f"## {self.rank + 1}/{self.n} · {it.id} · quality {q}",
+                 f"{it.data.get('tool', '?')} · {it.data.get('video_id', '?')} · narration "
+                 f"{take.get('narration', '?')} · {self.decision}", "", frames or "no key frames", "",
+                 f"`egomine review -m {_shown(self.m.path)} --reject {it.id}`", ""]
+        if error:
+            lines += [f"**not recorded**: {error}", ""]
+        lines += ["; ".join(([", ".join(ok) + " ok"] if ok else []) + other) or "no stage results", "",
+                  f"*{L.LEGEND}*"]
+        self.log(L.CARD, rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN))
 
-    def log_windows(self) -> None:
+    def log_numbers(self) -> None:
+        parts = []
+        if (qr := self.ok("quality")) is not None and qr.data.get("factors"):
+            parts += ["### quality factors", L.md_table(["factor", "score"], [[k, L.fmt(v)] for k, v in
+                                                                             sorted(qr.data["factors"].items())])]
+        for name, r in self.res.items():
+            if r.record.numbers:
+                parts += [f"### {name}" + (f" ({r.record.reason})" if r.record.reason else ""),
+                          L.md_table(["number", "value"], [[k, L.fmt(v)] for k, v in sorted(r.record.numbers.items())])]
+        self.log(L.NUMBERS, rr.TextDocument("\n\n".join(parts) or "no numbers", media_type=rr.MediaType.MARKDOWN))
+
+    def focus(self) -> tuple[int, int, int, int] | None:
+        """The region the contact and pre-contact panes show: around hand and object, the same in both."""
+        con, pre = self.ok("contact"), self.ok("precontact")
+        if con is None:
+            return None
+        boxes = [con.data["hand_box"], con.data["object_box"]] + ([pre.data["object_box"]] if pre else [])
+        size = self.item_size()
+        return focus_region(boxes, (size[1], size[0]))
+
+    def item_size(self) -> tuple[int, int]:
         det = self.ok("detect")
-        windows = {} if det is None else {w: dets.load_window(det.data, w) for w in ("take", "use")}
-        keys = set(self.key_frames().values())
-        every = sorted({f for w in windows.values() for f in w} | keys)
-        for i, f in enumerate(every):
-            if i % self.stride and f not in keys:
-                continue
-            self.log("frame", _jpeg(self.frames.read(f), self.q), f)
-            d = next((w[f] for w in windows.values() if f in w), None)
-            if d is not None:
-                self.log("frame/boxes", _boxes(d))
+        return tuple(det.data["size"]) if det is not None and "size" in det.data else self.frames.size
 
-    def log_contact(self) -> None:
+    def _in(self, img: np.ndarray, region) -> tuple[np.ndarray, np.ndarray]:
+        x0, y0, x1, y1 = region
+        return img[y0:y1, x0:x1], np.asarray([x0, y0], np.float64)
+
+    def log_contact(self, region) -> None:
         if (con := self.ok("contact")) is None:
             return
         c = con.data
-        self.log("frame/contact_points", rr.Points2D(_pts(c["contact_points"]), colors=(255, 40, 40), radii=3.0,
-                                                     labels="contact"), c["contact_frame"])
-        self.log("frame/overlap", rr.Boxes2D(array=[c["overlap_box"]], array_format=rr.Box2DFormat.XYXY,
-                                             labels="hand ∩ object", colors=(255, 40, 40)))
+        img, o = self._in(self.frames.read(c["contact_frame"]), region)
+        self.log(L.CONTACT, _jpeg(img, self.q))
+        if con.has_blob("hand_mask"):
+            hand = self._in(png_to_mask(con.blob("hand_mask")), region)[0]
+            self.log(f"{L.CONTACT}/hand_mask", _seg(_labels(img.shape[:2], [(5, hand)])))
+        self.log(f"{L.CONTACT}/hand_box", _box(np.asarray(c["hand_box"]) - np.tile(o, 2), "hand", HAND_BOX_RGB))
+        self.log(f"{L.CONTACT}/object_box", _box(np.asarray(c["object_box"]) - np.tile(o, 2), "object", OBJECT_RGB))
+        self.log(f"{L.CONTACT}/points", rr.Points2D(_pts(c["contact_points"]) - o, colors=CONTACT_RGB, radii=3.0))
 
-    def log_precontact(self) -> None:
+    def log_precontact(self, region) -> None:
         if (pre := self.ok("precontact")) is None:
             return
         p = pre.data
-        pf, cf = p["precontact_frame"], p["contact_frame"]
-        img_p = self.frames.read(pf)
-        self.log("precontact/image", _jpeg(img_p, self.q), pf)
-        self.log("precontact/image/object_box", rr.Boxes2D(array=[p["object_box"]], array_format=rr.Box2DFormat.XYXY,
-                                                           labels="object", colors=OBJECT_RGB))
-        self.log("precontact/image/grasp_points_projected",
-                 rr.Points2D(_pts(p["grasp_points_projected"]), colors=(255, 60, 60), radii=2.0))
-        self.log("precontact/image/grasp_points", rr.Points2D(_pts(p["grasp_points"]), colors=(40, 220, 60), radii=3.0))
-        seg = self.ok("segment")
-        if seg is not None:
+        full = self.frames.read(p["precontact_frame"])
+        img, o = self._in(full, region)
+        self.log(L.PRECONTACT, _jpeg(img, self.q))
+        if (seg := self.ok("segment")) is not None:
             masks = [(1, png_to_mask(seg.blob("graspable"))), (2, png_to_mask(seg.blob("functional")))]
-            self.log("precontact/image/masks", rr.SegmentationImage(_labels(img_p.shape[:2], masks)))
+            self.log(f"{L.PRECONTACT}/masks", _seg(self._in(_labels(full.shape[:2], masks), region)[0]))
+        self.log(f"{L.PRECONTACT}/object_box", _box(np.asarray(p["object_box"]) - np.tile(o, 2), "object", OBJECT_RGB))
+        self.log(f"{L.PRECONTACT}/grasp_points_projected",
+                 rr.Points2D(_pts(p["grasp_points_projected"]) - o, colors=(120, 120, 120), radii=2.0))
+        self.log(f"{L.PRECONTACT}/grasp_points", rr.Points2D(_pts(p["grasp_points"]) - o, colors=GRASP_PT_RGB,
+                                                             radii=3.0))
         if (cor := self.ok("correspond")) is not None:
-            self.log("precontact/image/functional_point",
-                     rr.Points2D(_pts(cor.data["point"]), colors=(230, 60, 200), radii=4.0, labels="functional"))
-        img_c = self.frames.read(cf)
+            self.log(f"{L.PRECONTACT}/functional_point", rr.Points2D(_pts(cor.data["point"]) - o, colors=(230, 60, 200),
+                                                                     radii=4.0))
+        img = full
+        img_c = self.frames.read(p["contact_frame"])
         pa, pb = _pts(p["matches_contact"]), _pts(p["matches_pre"]) + [img_c.shape[1], 0]
-        self.log("matches/image", _jpeg(_side_by_side(img_c, img_p), self.q))
-        self.log("matches/image/inliers", rr.LineStrips2D(np.stack([pa, pb], 1), colors=(60, 255, 120), radii=0.5))
+        self.log(L.MATCHES, _jpeg(_side_by_side(img_c, img), self.q))
+        self.log(f"{L.MATCHES}/inliers", rr.LineStrips2D(np.stack([pa, pb], 1), colors=(60, 255, 120), radii=0.5))
+
+    def log_crop(self) -> None:
+        if (sh := self.ok("shard")) is None:
+            return
+        self.log(L.CROP, rr.EncodedImage(contents=sh.blob("image_jpeg"), media_type="image/jpeg"))
+        label = cv2.imdecode(np.frombuffer(sh.blob("label_png"), np.uint8), cv2.IMREAD_UNCHANGED)
+        self.log(f"{L.CROP}/label", _seg(label))
+        pts = sh.data.get("points", {})
+        self.log(f"{L.CROP}/points/grasp", rr.Points2D(_pts(pts.get("grasp", [])), colors=GRASP_PT_RGB, radii=2.0))
+        self.log(f"{L.CROP}/points/functional", rr.Points2D(_pts(pts.get("functional", [])), colors=(230, 60, 200),
+                                                            radii=3.0))
+
+    # -- the evidence -------------------------------------------------------------------------------
+    def log_series(self) -> None:
+        series = {}
+        if (det := self.ok("detect")) is not None and (con := self.ok("contact")) is not None:
+            series.update(hand_clearance(det.data, tuple(con.data["object_box"])))
+        for name, r in self.res.items():
+            if r.ok and name != "detect":
+                series.update({f"{name}/{k}": v for k, v in frame_records(r.data).items()})
+        for name, values in sorted(series.items()):
+            if len(values) < 2:  # a single value is a number, in the numbers table
+                continue
+            frames = sorted(values)
+            path = f"{L.EVIDENCE}/{name}"
+            self.log(path, rr.SeriesLines(names=name.split("/")[-1], widths=1.5))
+            if len(frames) < 20:
+                self.log(path, rr.SeriesPoints(markers="circle", marker_sizes=3.0))
+            self.rec.send_columns(path, indexes=[rr.TimeColumn("frame", sequence=frames)],
+                                  columns=rr.Scalars.columns(scalars=[values[f] for f in frames]))
+            self.series[name] = all(0.0 <= v <= 1.0 for v in values.values())
+
+    def log_window(self) -> None:
+        if (det := self.ok("detect")) is None:
+            return
+        windows = [dets.load_window(det.data, w) for w in ("take", "use")]
+        keys = {r.data[f] for n, f in (("contact", "contact_frame"), ("precontact", "precontact_frame"),
+                                       ("tooluse", "precontact_frame")) if (r := self.ok(n)) is not None}
+        every = sorted({f for w in windows for f in w} | keys)
+        for i, f in enumerate(every):
+            if i % self.stride and f not in keys:
+                continue
+            self.rec.set_time("frame", sequence=int(f))
+            self.rec.log(L.WINDOW, _jpeg(self.frames.read(f), self.q))
+            d = next((w[f] for w in windows if f in w), None)
+            if d is None:
+                continue
+            self.rec.log(f"{L.WINDOW}/hands", rr.Boxes2D(
+                array=np.asarray([h.box for h in d.hands], np.float64).reshape(-1, 4), array_format=rr.Box2DFormat.XYXY,
+                labels=[h.side.name[0] for h in d.hands], colors=[HAND_RGB[h.side] for h in d.hands]))
+            self.rec.log(f"{L.WINDOW}/objects", rr.Boxes2D(
+                array=np.asarray([o.box for o in d.objects], np.float64).reshape(-1, 4),
+                array_format=rr.Box2DFormat.XYXY, labels=[f"object {o.score:.2f}" for o in d.objects],
+                colors=OBJECT_RGB, show_labels=False))
+        self.rec.reset_time()
 
     def log_tooluse(self) -> None:
         if (use := self.ok("tooluse")) is None:
             return
         u = use.data
         img = self.frames.read(u["precontact_frame"])
-        self.log("tooluse/image", _jpeg(img, self.q), u["precontact_frame"])
+        self.log(L.TOOLUSE, _jpeg(img, self.q))
         masks = [(4, png_to_mask(use.blob("target_mask"))), (3, png_to_mask(use.blob("tool_mask")))]
-        self.log("tooluse/image/masks", rr.SegmentationImage(_labels(img.shape[:2], masks)))
-        self.log("tooluse/image/boxes", rr.Boxes2D(array=[u["tool_box"], u["target_box"]],
-                                                   array_format=rr.Box2DFormat.XYXY, labels=["tool", "target"]))
-        self.log("tooluse/image/functional_point", rr.Points2D(_pts(u["functional_point"]), colors=(230, 60, 200),
-                                                               radii=4.0))
+        self.log(f"{L.TOOLUSE}/masks", _seg(_labels(img.shape[:2], masks)))
+        self.log(f"{L.TOOLUSE}/boxes", rr.Boxes2D(array=[u["tool_box"], u["target_box"]],
+                                                  array_format=rr.Box2DFormat.XYXY, labels=["tool", "target"]))
+        self.log(f"{L.TOOLUSE}/functional_point", rr.Points2D(_pts(u["functional_point"]), colors=(230, 60, 200),
+                                                              radii=4.0))
         pre, cor = self.ok("precontact"), self.ok("correspond")
         if pre is not None and cor is not None:
             img_p = self.frames.read(pre.data["precontact_frame"])
             a, b = _pts(u["functional_point"]), _pts(cor.data["point"]) + [img.shape[1], 0]
-            self.log("correspond/image", _jpeg(_side_by_side(img, img_p), self.q))
-            self.log("correspond/image/link", rr.LineStrips2D([np.vstack([a, b])], colors=(230, 60, 200),
-                                                              labels=cor.data["method"]))
+            self.log(L.CORRESPOND, _jpeg(_side_by_side(img, img_p), self.q))
+            self.log(f"{L.CORRESPOND}/link", rr.LineStrips2D([np.vstack([a, b])], colors=(230, 60, 200),
+                                                             labels=cor.data["method"]))
 
     def log_grasps(self) -> None:
         if (ge := self.ok("grasp_eval")) is None or (pre := self.ok("precontact")) is None:
             return
-        pf = pre.data["precontact_frame"]
-        img = self.frames.read(pf)
+        img = self.frames.read(pre.data["precontact_frame"])
         fx, fy, cx, cy = ge.data["intrinsics"]
         mm = cv2.imdecode(np.frombuffer(ge.blob("depth_mm"), np.uint8), cv2.IMREAD_UNCHANGED)
         v, u = np.nonzero(mm)
         z = mm[v, u].astype(np.float64) / 1000.0
-        cloud = np.stack([(u - cx) * z / fx, (v - cy) * z / fy, z], 1)
-        self.at(pf)
-        self.rec.log(f"{self.base}/grasp", rr.ViewCoordinates.RDF, static=True)
-        self.log("grasp/cloud", rr.Points3D(cloud, colors=img[v, u, ::-1], radii=0.001))
+        self.log(L.GRASP, rr.ViewCoordinates.RDF)
+        self.log(f"{L.GRASP}/cloud", rr.Points3D(np.stack([(u - cx) * z / fx, (v - cy) * z / fy, z], 1),
+                                                 colors=img[v, u, ::-1], radii=0.001))
+        self.log(L.GRASPS2D, _jpeg(img, self.q))
         for mode, grasps in ge.data["grasps"].items():
-            grasps = grasps[:GRASPS_DRAWN]
-            if not grasps:
+            if not (grasps := grasps[:GRASPS_DRAWN]):
                 continue
             col, labels = GRASP_RGB.get(mode, OBJECT_RGB), [f"{mode} #{i} {g['score']:.2f}" for i, g in enumerate(grasps)]
             px = np.asarray([g["contacts_px"] for g in grasps], np.float64)
-            self.log(f"precontact/image/grasps/{mode}", rr.LineStrips2D(px, colors=col, radii=0.8, labels=labels))
-            self.log(f"precontact/image/grasps/{mode}/contacts", rr.Points2D(px.reshape(-1, 2), colors=col, radii=2.0))
+            self.log(f"{L.GRASPS2D}/{mode}", rr.LineStrips2D(px, colors=col, radii=0.8, labels=labels, show_labels=False))
+            self.log(f"{L.GRASPS2D}/{mode}/contacts", rr.Points2D(px.reshape(-1, 2), colors=col, radii=2.0))
             boxes = [gripper_boxes_3d(g["position_m"], g["rotation"], g["width_m"]) for g in grasps]
-            self.log(f"grasp/{mode}/gripper", rr.Boxes3D(
+            self.log(f"{L.GRASP}/{mode}/gripper", rr.Boxes3D(
                 centers=np.concatenate([b[0] for b in boxes]), half_sizes=np.concatenate([b[1] for b in boxes]),
                 quaternions=[rr.Quaternion(xyzw=q) for b in boxes for q in b[2]], colors=col,
-                labels=[lab for lab in labels for _ in range(3)]))
+                labels=[lab for lab in labels for _ in range(3)], show_labels=False))
             pos = np.asarray([g["position_m"] for g in grasps], np.float64)
             appr = np.asarray([np.asarray(g["rotation"])[:, 2] for g in grasps], np.float64) * 0.06
-            self.log(f"grasp/{mode}/approach", rr.Arrows3D(origins=pos - appr, vectors=appr, colors=col, labels=labels))
-            self.log(f"grasp/{mode}/contacts", rr.Points3D(
+            self.log(f"{L.GRASP}/{mode}/approach", rr.Arrows3D(origins=pos - appr, vectors=appr, colors=col))
+            self.log(f"{L.GRASP}/{mode}/contacts", rr.Points3D(
                 np.asarray([g["contacts_m"] for g in grasps], np.float64).reshape(-1, 3), colors=col, radii=0.002))
 
-    def log_numbers(self) -> None:
-        keys = self.key_frames()
-        frame_of = {"contact": "contact", "precontact": "precontact", "tooluse": "tooluse",
-                    "correspond": "precontact", "segment": "precontact", "quality": "precontact",
-                    "shard": "precontact", "grasp_eval": "precontact"}
-        lines = [f"# {self.item.id}: {self.item.data['take']['narration']} ({self.item.data['video_id']})", ""]
-        for name, r in self.res.items():
-            rec = r.record
-            lines.append(f"- **{name}**: {rec.status}" + (f" ({rec.reason})" if rec.reason else "")
-                         + (f" — {json.dumps(rec.numbers, sort_keys=True)}" if rec.numbers else ""))
-            self.at(keys.get(frame_of.get(name, ""), keys["take_start"]))
-            for k, v in sorted(rec.numbers.items()):
-                if isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v):
-                    self.rec.log(f"{self.base}/numbers/{name}/{k}", rr.Scalars(float(v)))
-        self.log("status", rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN), keys["take_start"])
-
     def log_all(self) -> None:
-        self.log_windows()
-        self.log_contact()
-        self.log_precontact()
+        self.log_card()
+        self.log_numbers()
+        region = self.focus()
+        self.log_contact(region)
+        self.log_precontact(region)
+        self.log_crop()
+        self.log_series()
+        self.log_window()
         self.log_tooluse()
         self.log_grasps()
-        self.log_numbers()
+
+
+def review_order(run, items: list[Item]) -> list[Entry]:
+    """Samples by quality, worst first; then items that did not reach a quality; then unreadable ones."""
+    out = []
+    for item in items:
+        try:
+            res = item_results(run, item)
+        except Exception as e:  # a corrupt record: listed, not fatal
+            out.append(Entry(item, None, None, f"{type(e).__name__}: {e}"))
+            continue
+        q = res.get("quality")
+        out.append(Entry(item, res, q.record.numbers.get("quality") if q is not None and q.ok else None))
+    return sorted(out, key=lambda e: (e.error is not None, e.quality is None, e.quality or 0.0, e.item.id))
+
+
+def _rerun_cli(*args: str, cwd: Path) -> None:
+    done = subprocess.run([sys.executable, "-m", "rerun_cli", *args], cwd=cwd, capture_output=True, text=True)
+    if done.returncode:
+        raise EgomineError(f"rerun {' '.join(args[:2])} failed: {done.stderr.strip()[-2000:]}")
 
 
 def write_recording(manifest: Manifest, out: Path, items: list[str] | None = None, spawn: bool = False,
-                    serve: bool = False, *, stride: int = 1, jpeg_quality: int = 75) -> Path:
-    """Write the recording of ``items`` (ids or glob patterns; all when None) to ``out`` (.rrd)."""
+                    serve: bool = False, *, stride: int = 1, jpeg_quality: int = 75,
+                    problems: list[tuple[str, str]] | None = None) -> Path:
+    """Write the recording of ``items`` (ids or glob patterns; all when None) to ``out`` (.rrd).
+
+    Items that cannot be recorded are appended to ``problems`` as (item id, message) and printed
+    on stderr; they get a recording that says why, and the others are recorded.
+    """
     if stride < 1:
         raise EgomineError(f"qa: stride must be at least 1, got {stride}")
     run, all_items = manifest_items(manifest)
@@ -251,21 +395,76 @@ def write_recording(manifest: Manifest, out: Path, items: list[str] | None = Non
     if not chosen:
         raise EgomineError(f"qa: no items match {items}" if items else
                            f"qa: manifest {manifest.name} has no items; run `egomine run shard` first")
+    problems = [] if problems is None else problems
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    rec = rr.RecordingStream("egomine-qa", recording_id=f"egomine-qa-{manifest.name}", send_properties=False)
-    rec.set_log_time_enabled(False)
-    sinks: list = [rr.FileSink(str(out))]
+    entries = review_order(run, chosen)
+    dec = decisions(manifest.store_path)
+    grpc_url = None
     if spawn:
-        rec.spawn(connect=False)
-        sinks.append(rr.GrpcSink())
+        rr.spawn(connect=False)
+        grpc_url = "rerun+http://127.0.0.1:9876/proxy"
     if serve:
-        sinks.append(rr.GrpcServerSink())
-    rec.set_sinks(*sinks)
-    rec.log("/", rr.AnnotationContext(CLASSES), static=True)
-    for item in chosen:
-        _ItemLogger(rec, run, item, item_results(run, item), stride, jpeg_quality).log_all()
-    rec.flush()
-    if not (spawn or serve):  # a served recording must stay connected while the caller keeps it open
-        rec.disconnect()
+        hub = rr.RecordingStream(APP_ID, recording_id=f"{manifest.name}-server", send_properties=False)
+        grpc_url = hub.serve_grpc()
+        print(f"serving the recording at {grpc_url} (open it with: rerun --connect {grpc_url})")
+        _SERVED.append(hub)  # the server lives as long as its stream
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        series: dict[str, bool] = {}
+        parts = []
+        for rank, e in enumerate(entries):
+            part = f"{rank:06d}.rrd"
+            try:
+                if e.error:
+                    raise EgomineError(e.error)
+                for k, unit in _write_item(tmp / part, grpc_url, run, manifest, e, rank, len(entries), stride,
+                                           jpeg_quality, dec.get(e.item.id, "unreviewed")).items():
+                    series[k] = series.get(k, True) and unit
+            except Exception as err:
+                msg = f"{type(err).__name__}: {err}" if not isinstance(err, EgomineError) else str(err)
+                problems.append((e.item.id, msg))
+                print(f"qa: {e.item.id}: not recorded: {msg}", file=sys.stderr)
+                (tmp / part).unlink(missing_ok=True)
+                _write_item(tmp / part, grpc_url, run, manifest, e, rank, len(entries), stride, jpeg_quality,
+                            dec.get(e.item.id, "unreviewed"), error=msg)
+            parts.append(part)
+        bp = L.blueprint(series)
+        bp.save(APP_ID, str(tmp / "blueprint.rbl"))
+        if grpc_url:
+            bp.connect_grpc(APP_ID, url=grpc_url)
+        _rerun_cli("rrd", "merge", "blueprint.rbl", *parts, "-o", "merged.rrd", cwd=tmp)
+        os.replace(tmp / "merged.rrd", out)
+        out.chmod(0o644)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     return out
+
+
+_SERVED: list[rr.RecordingStream] = []
+
+
+def _write_item(part: Path, grpc_url: str | None, run, manifest: Manifest, e: Entry, rank: int, n: int,
+                stride: int, jpeg_quality: int, decision: str, error: str | None = None) -> dict[str, bool]:
+    """One item's recording into ``part`` (and to the viewer at ``grpc_url``); its series (name -> in [0, 1])."""
+    digest = hashlib.sha256(json.dumps([manifest.name, e.item.id]).encode()).hexdigest()[:6]
+    rec = rr.RecordingStream(APP_ID, recording_id=f"{manifest.name}-{rank + 1:04d}-{e.item.id}-{digest}",
+                             send_properties=True)
+    rec.set_log_time_enabled(False)
+    rec.set_sinks(rr.FileSink(str(part)), *([rr.GrpcSink(grpc_url)] if grpc_url else []))
+    q = e.quality
+    rec.send_recording_name(f"{rank + 1:03d} {e.item.id}" + ("" if q is None else f" q{q:.2f}"))
+    rec.send_property("sample", rr.AnyValues(item=e.item.id, rank=rank + 1, quality=np.nan if q is None else q,
+                                             noun=str(e.item.data.get("tool", "")), review=decision,
+                                             problem=error or ""))
+    rec.log("/", rr.AnnotationContext(CLASSES), static=True)
+    logger = _ItemLogger(rec, run, manifest, e, rank, n, stride, jpeg_quality, decision)
+    try:
+        if error:
+            logger.log_card(error)
+        else:
+            logger.log_all()
+    finally:
+        rec.flush()
+        rec.disconnect()
+    return logger.series

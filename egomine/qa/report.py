@@ -12,6 +12,7 @@ from __future__ import annotations
 import base64
 import html
 import random
+import sys
 from collections import Counter, defaultdict
 from pathlib import Path
 
@@ -97,27 +98,49 @@ def _table(head: list[str], rows: list[list]) -> str:
     return f"<table><tr>{th}</tr>{body}</table>"
 
 
-def _gallery(index: ShardIndex, entries, dec: dict[str, str]) -> str:
+def _gallery(index: ShardIndex, entries, dec: dict[str, str], problems: list[tuple[str, str]]) -> str:
     tiles = []
     for e in entries:
-        s = index.open_sample(e.sample_id)
+        try:
+            s = index.open_sample(e.sample_id)
+            img = _png(overlay(s))
+        except Exception as err:  # a missing or corrupt shard: listed, the report goes on
+            _problem(problems, e.sample_id, f"sample not shown: {type(err).__name__}: {err}")
+            tiles.append(f'<div class="tile"><b>{html.escape(e.sample_id)}</b><br>not readable</div>')
+            continue
         caption = f"<b>{html.escape(e.sample_id)}</b><br>{html.escape(e.noun)} · q {e.quality:.3f}"
         if e.sample_id in dec:
             caption += f" · {dec[e.sample_id]}"
-        tiles.append(f'<div class="tile"><img src="{_png(overlay(s))}" title="{html.escape(e.sample_id)}">'
+        tiles.append(f'<div class="tile"><img src="{img}" title="{html.escape(e.sample_id)}">'
                      f"<br>{caption}</div>")
     return "".join(tiles) or "<p>no samples</p>"
 
 
-def write_report(manifest: Manifest, out: Path, *, gallery_size: int = 24, seed: int = 0) -> Path:
-    """Write the run report of ``manifest`` to ``out`` (an .html file) and return its path."""
+def _problem(problems: list[tuple[str, str]], item_id: str, msg: str) -> None:
+    if (item_id, msg) not in problems:
+        problems.append((item_id, msg))
+        print(f"report: {item_id}: {msg}", file=sys.stderr)
+
+
+def write_report(manifest: Manifest, out: Path, *, gallery_size: int = 24, seed: int = 0,
+                 problems: list[tuple[str, str]] | None = None) -> Path:
+    """Write the run report of ``manifest`` to ``out`` (an .html file) and return its path.
+
+    An item or sample that cannot be read (a corrupt record, a missing shard) is appended to
+    ``problems`` as (id, message), printed on stderr and listed in the report; the rest is reported.
+    """
+    problems = [] if problems is None else problems
     status, n_items = pipeline_status(manifest)
     run, items = manifest_items(manifest)
     values: dict[tuple[str, str], list[float]] = defaultdict(list)
     nouns: dict[str, Counter] = defaultdict(Counter)
     wanted = {(s, n) for s, n, _ in DISTRIBUTIONS}
     for item in items:
-        res = item_results(run, item)
+        try:
+            res = item_results(run, item)
+        except Exception as err:
+            _problem(problems, item.id, f"results not readable: {type(err).__name__}: {err}")
+            continue
         tool = item.data.get("tool", "?")
         nouns[tool]["items"] += 1
         for name, r in res.items():
@@ -156,9 +179,12 @@ def write_report(manifest: Manifest, out: Path, *, gallery_size: int = 24, seed:
         rnd = random.Random(seed).sample(entries, min(gallery_size, len(entries)))
         low = sorted(entries, key=lambda e: (e.quality, e.sample_id))[:gallery_size]
         parts += [f"<h2>Random samples</h2><p>{len(entries)} samples in shards; seed {seed}. "
-                  "Green: graspable, magenta: functional.</p>", _gallery(index, rnd, dec),
-                  "<h2>Lowest-quality samples</h2>", _gallery(index, low, dec)]
+                  "Green: graspable, magenta: functional.</p>", _gallery(index, rnd, dec, problems),
+                  "<h2>Lowest-quality samples</h2>", _gallery(index, low, dec, problems)]
         index.close()
+    if problems:
+        parts.insert(2, f"<h2>Problems</h2><p>{len(problems)} items or samples could not be read; the rest of the "
+                        "report leaves them out.</p>" + _table(["item / sample", "problem"], [list(p) for p in problems]))
     doc = (f"<!doctype html><html><head><meta charset='utf-8'><title>egomine report {html.escape(manifest.name)}"
            f"</title><style>{CSS}</style></head><body>{''.join(parts)}</body></html>")
     out = Path(out)

@@ -1,4 +1,5 @@
-"""A rerun recording of mined items, read back with rerun's own reader."""
+"""The QA recording, read back with rerun's own reader: a blueprint, one recording per item in review
+order, every item's decision entities, and broken items listed rather than fatal."""
 
 from __future__ import annotations
 
@@ -12,79 +13,150 @@ from rerun.chunk import RrdReader
 
 from egomine.engine import runner
 from egomine.engine.results import item_results, manifest_items
-from egomine.errors import EgomineError
-from egomine.qa.recording import GRASPS_DRAWN, write_recording
+from egomine.errors import EgomineError, InputError
+from egomine.qa import recording
+from egomine.qa.recording import write_recording
 from tests.conftest import make_manifest
 
-
-def _read(path) -> tuple[dict[str, set[int]], set[str], set[str]]:
-    """Frames logged per entity, the static entities and every timeline name."""
-    frames, static, timelines = defaultdict(set), set(), set()
-    for ch in RrdReader(path).stream():
-        if ch.is_static:
-            static.add(ch.entity_path)
-            continue
-        timelines.update(ch.timeline_names)
-        frames[ch.entity_path].update(ch.to_record_batch().column("frame").to_pylist())
-    return frames, static, timelines
+DECISION = ["contact", "contact/hand_mask", "contact/hand_box", "contact/object_box", "contact/points",
+            "precontact", "precontact/masks", "precontact/object_box", "precontact/grasp_points",
+            "precontact/functional_point", "crop", "crop/label", "crop/points/grasp", "card"]
 
 
-def test_recording_of_a_demo_item_holds_its_decisions(mined, tmp_path):
+def _read(path: Path) -> dict[str, dict]:
+    """Per recording id: its entities (frames logged per entity, None when static), timelines, texts."""
+    reader = RrdReader(path)
+    out = {}
+    for store in reader.recordings():
+        frames, timelines, texts = defaultdict(set), set(), {}
+        for ch in reader.stream(store=store):
+            path_ = ch.entity_path.lstrip("/")
+            rb = ch.to_record_batch()
+            if ch.is_static:
+                frames.setdefault(path_, set())
+                if "TextDocument:text" in rb.schema.names:
+                    text = rb.column("TextDocument:text").to_pylist()[-1]
+                    texts[path_] = text[0] if isinstance(text, list) else text
+                continue
+            timelines.update(ch.timeline_names)
+            frames[path_].update(rb.column("frame").to_pylist())
+        out[store.recording_id] = {"frames": frames, "timelines": timelines, "texts": texts}
+    return out
+
+
+def _view_origins(path: Path) -> set[str]:
+    reader = RrdReader(path)
+    origins = set()
+    for bp in reader.blueprints():
+        for ch in reader.stream(store=bp):
+            rb = ch.to_record_batch()
+            if "ViewBlueprint:space_origin" in rb.schema.names:
+                origins.update(o[0] for o in rb.column("ViewBlueprint:space_origin").to_pylist() if o)
+    return origins
+
+
+@pytest.fixture(scope="module")
+def with_grasps(mined):
     runner.run_pipeline(mined, "grasp_eval", progress=False)  # on demand, not part of shard
-    run, items = manifest_items(mined)
-    item = next(it for it in items if item_results(run, it)["grasp_eval"].ok)
-    res = item_results(run, item)
-    out = write_recording(mined, tmp_path / "qa.rrd", items=[item.id], stride=25)
-    frames, static, timelines = _read(out)
-    assert "/" in static  # the annotation context, once
-    assert timelines == {"frame"}  # no wall-clock timeline
-    base = f"/item/{item.id}"
-    assert all(e.startswith(base) for e in frames), "only the chosen item is recorded"
-    expected = ["frame", "frame/boxes", "frame/contact_points", "precontact/image", "precontact/image/masks",
-                "precontact/image/grasp_points", "precontact/image/functional_point", "matches/image/inliers",
-                "numbers/precontact/n_inliers", "numbers/precontact/reproj_error_px",
-                "numbers/segment/graspable_score", "numbers/quality/quality", "status"]
-    if res["tooluse"].ok:
-        expected += ["tooluse/image/masks", "correspond/image/link"]
-    grasp = ["precontact/image/grasps/task", "precontact/image/grasps/task/contacts", "grasp/cloud",
-             "grasp/task/gripper", "grasp/task/approach", "grasp/task/contacts", "numbers/grasp_eval/task_grasps"]
-    expected += grasp + [e.replace("task", "baseline") for e in grasp]
-    missing = [e for e in expected if f"{base}/{e}" not in frames]
-    assert not missing
-    cf, pf = res["contact"].data["contact_frame"], res["precontact"].data["precontact_frame"]
-    # Key frames are logged whatever the stride, and each decision sits at the frame it was made.
-    assert {cf, pf} <= frames[f"{base}/frame"]
-    assert frames[f"{base}/frame/contact_points"] == {cf}
-    assert frames[f"{base}/precontact/image/masks"] == {pf}
-    assert frames[f"{base}/grasp/task/gripper"] == frames[f"{base}/precontact/image/grasps/task"] == {pf}
-    assert f"{base}/grasp" in static  # camera-frame view coordinates
-    boxes = [c for c in RrdReader(out).stream() if c.entity_path == f"{base}/grasp/task/gripper"]
-    n_task = min(len(res["grasp_eval"].data["grasps"]["task"]), GRASPS_DRAWN)
-    assert boxes[0].num_rows == 1 and len(boxes[0].to_record_batch().column("Boxes3D:half_sizes")[0]) == 3 * n_task
-    window = sorted(int(f) for f in res["detect"].data["take"])
-    assert min(frames[f"{base}/frame"]) == window[0]
+    return mined
+
+
+def test_recording_carries_a_blueprint_and_every_items_decision(with_grasps, tmp_path):
+    m = with_grasps
+    run, items = manifest_items(m)
+    out = write_recording(m, tmp_path / "qa.rrd", stride=25)
+    assert [p.name for p in tmp_path.iterdir()] == ["qa.rrd"]  # no temporary parts left behind
+    recs = _read(out)
+    assert len(recs) == len(items)
+    # The blueprint lays out the decision views first, and the evidence.
+    assert {"contact", "precontact", "crop", "card", "evidence", "numbers", "window"} <= _view_origins(out)
+    # One recording per item, worst quality first.
+    qualities = {}
+    for it in items:
+        q = item_results(run, it)["quality"]
+        qualities[it.id] = q.record.numbers["quality"] if q.ok else None
+    ids = [rid.split("-", 2)[2].rsplit("-", 1)[0] for rid in recs]  # <manifest>-<rank>-<item>-<digest>
+    ranked = [i for i in ids if qualities[i] is not None]
+    assert ranked == sorted(ranked, key=lambda i: qualities[i]) and ids[: len(ranked)] == ranked
+    for rid, item_id in zip(recs, ids, strict=True):
+        r, res = recs[rid], item_results(run, next(it for it in items if it.id == item_id))
+        assert r["timelines"] <= {"frame"}  # no wall-clock timeline
+        card = r["texts"]["card"]
+        assert item_id in card and f"--reject {item_id}" in card and "egomine review -m" in card
+        if not res["shard"].ok:
+            continue
+        missing = [e for e in DECISION if e not in r["frames"]]
+        assert not missing, (item_id, missing)
+        assert r["frames"]["contact"] == set() and r["frames"]["crop"] == set()  # static: shown at any time
+        # Window frames on the frame timeline, key frames whatever the stride.
+        cf, pf = res["contact"].data["contact_frame"], res["precontact"].data["precontact_frame"]
+        assert {cf, pf} <= r["frames"]["window"]
+        # Per-frame evidence as lines (many frames), not single points.
+        clearance = [e for e in r["frames"] if e.startswith("evidence/clearance_px/")]
+        assert clearance and all(len(r["frames"][e]) > 10 for e in clearance)
+        assert "quality factors" in r["texts"]["numbers"]
+        if res["grasp_eval"].ok:
+            assert {"grasp/cloud", "grasps2d/task", "grasp/task/gripper"} <= set(r["frames"])
     # rerun's own CLI loads and checks it the way the viewer would.
-    rerun = Path(sys.executable).with_name("rerun")
-    if rerun.exists():
-        done = subprocess.run([str(rerun), "rrd", "verify", str(out)], capture_output=True, text=True, timeout=60)
-        assert done.returncode == 0, done.stderr
+    done = subprocess.run([sys.executable, "-m", "rerun_cli", "rrd", "verify", str(out)], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
 
 
-def test_skipped_items_show_their_frame_and_why(mined, tmp_path):
+def test_a_broken_item_is_listed_and_the_others_recorded(with_grasps, tmp_path, monkeypatch, capsys):
+    m = with_grasps
+    _, items = manifest_items(m)
+    broken = items[1].id
+    real = recording._ItemLogger.frames
+
+    class Missing:
+        def __init__(self, frames):
+            self.frames = frames
+
+        def read(self, f):
+            raise InputError(f"/data/rgb_frames/{broken}/frame_{f:010d}.jpg", "no such frame")
+
+    monkeypatch.setattr(recording._ItemLogger, "frames",
+                        property(lambda s: Missing(real.fget(s)) if s.item.id == broken else real.fget(s)))
+    problems: list = []
+    out = write_recording(m, tmp_path / "qa.rrd", stride=50, problems=problems)
+    assert [p for p, _ in problems] == [broken] and "no such frame" in problems[0][1]
+    assert broken in capsys.readouterr().err
+    recs = _read(out)
+    assert len(recs) == len(items)
+    by_item = {rid.split("-", 2)[2].rsplit("-", 1)[0]: r for rid, r in recs.items()}
+    assert "not recorded" in by_item[broken]["texts"]["card"] and "frame_" in by_item[broken]["texts"]["card"]
+    assert "contact" not in by_item[broken]["frames"]  # nothing half-logged
+    assert all("contact" in r["frames"] for i, r in by_item.items() if i != broken)
+
+
+def test_a_failed_write_leaves_no_partial_file(mined, tmp_path, monkeypatch):
+    out = tmp_path / "qa.rrd"
+    out.write_bytes(b"the previous recording")
+
+    def fail(*args, **kwargs):
+        raise EgomineError("merge failed")
+
+    monkeypatch.setattr(recording, "_rerun_cli", fail)
+    with pytest.raises(EgomineError, match="merge failed"):
+        write_recording(mined, out, stride=50)
+    assert out.read_bytes() == b"the previous recording"
+    assert [p.name for p in tmp_path.iterdir()] == ["qa.rrd"]
+
+
+def test_skipped_items_show_why(mined, tmp_path):
     m = make_manifest(mined.dataset_root, mined.store_path, name="skips",
                       stages={"precontact": {"min_inliers": 100000}})
     runner.run_pipeline(m, "precontact", progress=False)
     run, items = manifest_items(m)
+    reason = item_results(run, items[0])["precontact"].record.reason
+    assert reason
     out = write_recording(m, tmp_path / "skips.rrd", items=[items[0].id], stride=50)
-    frames, _, _ = _read(out)
-    base = f"/item/{items[0].id}"
-    assert f"{base}/frame" in frames and f"{base}/status" in frames
-    assert f"{base}/precontact/image" not in frames
-    assert f"{base}/numbers/precontact/candidates" in frames  # the numbers behind the skip
-    chunks = [c for c in RrdReader(out).stream() if c.entity_path == f"{base}/status"]
-    text = chunks[0].to_record_batch().column("TextDocument:text").to_pylist()[0]
-    text = text[0] if isinstance(text, list) else text
-    assert "homography_rejected" in text
+    (r,) = _read(out).values()
+    assert "contact" in r["frames"] and "window" in r["frames"]  # what was decided before the skip
+    assert "precontact" not in r["frames"]
+    assert f"precontact skipped**: {reason}" in r["texts"]["card"]
+    assert f"### precontact ({reason})" in r["texts"]["numbers"]  # the numbers behind the skip
 
 
 def test_unknown_items_are_a_clear_error(mined, tmp_path):

@@ -45,3 +45,34 @@ def test_histogram_draws_bars_only_with_values():
     bar = np.array([180, 120, 40], np.uint8)
     assert not (empty == bar).all(axis=2).any()
     assert (full == bar).all(axis=2).sum() > 100
+
+
+def test_report_goes_on_past_broken_items_and_lists_them(mined, tmp_path, monkeypatch, capsys):
+    from egomine.engine.results import manifest_items
+    from egomine.qa import report
+
+    _, items = manifest_items(mined)
+    index = ShardIndex.load(run_index_path(mined.store_path, mined.name))
+    bad_sample = min(index, key=lambda e: e.quality).sample_id
+    bad_item = next(it.id for it in items if it.id != bad_sample)
+    real_results, real_open = report.item_results, ShardIndex.open_sample
+
+    def results(run, item, *a, **k):
+        if item.id == bad_item:
+            raise OSError(f"{mined.store_path}/records/x.json: corrupt")
+        return real_results(run, item, *a, **k)
+
+    def open_sample(self, sample_id):
+        if sample_id == bad_sample:
+            raise FileNotFoundError(f"shards/{sample_id}.mcap")
+        return real_open(self, sample_id)
+
+    monkeypatch.setattr(report, "item_results", results)
+    monkeypatch.setattr(ShardIndex, "open_sample", open_sample)
+    problems: list = []
+    doc = write_report(mined, tmp_path / "r.html", gallery_size=4, problems=problems).read_text(encoding="utf-8")
+    assert {p for p, _ in problems} == {bad_item, bad_sample}
+    assert "<h2>Problems</h2>" in doc and "corrupt" in doc and f"shards/{bad_sample}.mcap" in doc
+    assert "Lowest-quality samples" in doc  # the rest of the report is there
+    err = capsys.readouterr().err
+    assert bad_item in err and bad_sample in err
