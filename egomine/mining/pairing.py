@@ -183,7 +183,7 @@ class Pairer:
             nouns = self.nouns_of(n)
             parsed = self.parse(n, tool, self._same_object(take, n, tool))
             if role == "take":
-                taken = {m.tool for m in parsed.mentions if m.role == "object" and m.tool} or {nouns[0][1]}
+                taken = {m.tool for m in parsed.mentions if m.role == "object" and m.tool} or {t for _, t in nouns[:1]}
                 if tool in taken:
                     return self._end(d, n, "ended_by_retake", f"a new take of a {tool}")
                 later.append((n, nouns))
@@ -196,7 +196,7 @@ class Pairer:
                 _release(later, parsed, nouns)
             if row is None or not row.fits(tool):
                 continue
-            why = self._not_a_use(row, tool, parsed, later, nouns)
+            why = self._not_a_use(row, tool, parsed, later)
             if why:
                 if len(d.rejected) < MAX_REJECTED:
                     d.rejected.append((n.narration_id, why))
@@ -213,7 +213,8 @@ class Pairer:
                  f"({n.start_sec - d.take.start_sec:.1f} s after the take) before any fitting use")
         return d
 
-    def _not_a_use(self, row: VerbRow, tool: str, parsed: Parsed, later, nouns) -> str | None:
+    def _not_a_use(self, row: VerbRow, tool: str, parsed: Parsed, later: list) -> str | None:
+        """Why a narration whose verb fits ``tool`` is not its use, or None when it is."""
         mine = parsed.of(tool)
         if mine:
             m = mine[0]
