@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from egomine import vocab
 from egomine.errors import EgomineError, InputError
@@ -237,3 +239,28 @@ def test_tool_classes_match_the_real_epic_noun_classes():
     for t in vocab.default().tools.values():
         if t.epic_class is not None:
             assert vocab.default().tool_of(nouns.key(t.epic_class), exact=True) == t.name
+
+
+# -- any sequence ---------------------------------------------------------------------------------
+WORDS = [("take", "take"), ("put down", "put-down"), ("wash", "wash"), ("cut", "cut"), ("stir", "stir"),
+         ("pour", "pour"), ("open", "open"), ("put", "put-in")]
+NOUNS_ANY = ["knife", "spoon", "cup", "onion", "water", "drawer", "it", ""]
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(WORDS), st.sampled_from(NOUNS_ANY), st.sampled_from(["", "into", "with"]),
+                          st.sampled_from(NOUNS_ANY)), min_size=1, max_size=12))
+def test_any_sequence_pairs_without_crossing_a_put_down(seq):
+    specs = []
+    for k, ((text, verb), noun, prep, noun2) in enumerate(seq):
+        words = " ".join(w for w in (text, noun, prep, noun2 if prep else "") if w)
+        specs.append((2.0 * k, words, verb, *[x for x in (noun, noun2 if prep else "") if x and x != "it"]))
+    rs = rows(*specs)
+    for d in decide(rs).values():
+        if d.use is None:
+            continue
+        between = rs[rs.index(d.take) + 1: rs.index(d.use)]
+        # A put-down or wash whose object is the tool ("put down knife ...", "wash knife ...").
+        assert not [n for n in between if (n.narration.split() + ["", "", ""])[2 if n.verb == "put-down" else 1]
+                    == d.tool and n.verb in ("put-down", "wash")]
+        assert d.use.start_sec > d.take.start_sec
