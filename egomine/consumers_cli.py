@@ -121,7 +121,8 @@ def cmd_eval(args) -> int:
     from egomine.train import GatEvalSplit, evaluate_gat, load_gat
 
     model = load_gat(Path(args.checkpoint))
-    metrics = evaluate_gat(model, GatEvalSplit(Path(args.split), model.config.affordances), args.tau)
+    split = GatEvalSplit(Path(args.split), model.config.affordances, size=args.size)
+    metrics = evaluate_gat(model, split, args.tau)
     print(json.dumps(metrics, indent=1, default=float))
     return 0
 
@@ -183,6 +184,8 @@ def add_commands(sub) -> None:
     v.add_argument("--checkpoint", required=True)
     v.add_argument("--split", required=True, help="a GAT export folder (or its eval/ folder)")
     v.add_argument("--tau", type=float, default=None, help="background threshold (default: the model's)")
+    v.add_argument("--size", type=int, default=None,
+                   help="score at size x size (GAT's test.py: 448); default: each crop's own size")
     v.set_defaults(func=cmd_eval)
 
     g = sub.add_parser("grasp-sim", help="affordance-constrained vs baseline grasping on simulated tools (MuJoCo)")

@@ -49,11 +49,14 @@ class GatEvalSplit(Dataset):
     ``folder`` is that folder, a GAT export (``ag_dataset/Affordance_Evaluation_Dataset`` inside)
     or its data root. Samples are the ``.npy`` label files in sorted order; their 9-class indices
     (:data:`AED_CLASSES`) are mapped onto ``affordances`` (default: the 8 AED affordances in
-    order); classes outside it become 255. Depth is read as egomine's convention (1 = farthest):
+    order); classes outside it become 255. ``size`` resizes image and depth (bilinear) and the
+    label (nearest, as torch's ``F.interpolate``) to size x size, as GAT's test.py does with 448.
+    Depth is read as egomine's convention (1 = farthest):
     a gray depth from an egomine GAT export (255 nearest, its export.json says so) is inverted.
     """
 
-    def __init__(self, folder: str | Path, affordances: Sequence[str] | None = None):
+    def __init__(self, folder: str | Path, affordances: Sequence[str] | None = None, size: int | None = None):
+        self.size = size
         root = Path(folder)
         given = root
         if not (root / "JPEGImages").is_dir():
@@ -84,6 +87,12 @@ class GatEvalSplit(Dataset):
         if bgr is None:
             raise InputError(img_path, "missing or unreadable image")
         label = self._read_label(self.root / "SegmentationClassNpy" / f"{sid}.npy", bgr.shape[:2])
+        shape = bgr.shape[:2]
+        if self.size is not None:
+            bgr = cv2.resize(bgr, (self.size, self.size), interpolation=cv2.INTER_LINEAR)
+            lab = torch.from_numpy(label)[None, None].float()
+            label = torch.nn.functional.interpolate(lab, size=(self.size, self.size), mode="nearest")[0, 0]
+            label = label.numpy().astype(np.int64)
         item = {
             "id": sid,
             "image": torch.from_numpy(
@@ -93,7 +102,9 @@ class GatEvalSplit(Dataset):
         }
         depth_path = self.root / "depth" / "depth_gray" / f"{sid}_graydepth.png"
         if depth_path.exists():
-            depth = _read_depth(depth_path, bgr.shape[:2])
+            depth = _read_depth(depth_path, shape)
+            if self.size is not None:
+                depth = cv2.resize(depth, (self.size, self.size), interpolation=cv2.INTER_LINEAR)
             item["depth"] = torch.from_numpy(1.0 - depth if self.near_bright else depth)[None]
         return item
 

@@ -40,6 +40,8 @@ def test_export_then_train_holds_out_the_export_test_items(tmp_path: Path, demo_
     assert main(["eval", "--checkpoint", str(ckpt), "--split", str(out)]) == 0
     metrics = json.loads(_json_tail(capsys))
     assert metrics["images"] == doc["counts"]["eval"] and {"miou", "f1", "macc", "egomine"} <= set(metrics)
+    assert main(["eval", "--checkpoint", str(ckpt), "--split", str(out), "--size", "64"]) == 0
+    assert json.loads(_json_tail(capsys))["pixels"] == 64 * 64 * doc["counts"]["eval"]
 
 
 def _json_tail(capsys) -> str:

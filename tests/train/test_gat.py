@@ -301,3 +301,14 @@ def test_trains_and_evaluates_on_a_shard_dataset(tmp_path):
     result = train_gat(data, cfg, tmp_path / "gat", steps=2, batch_size=4)
     metrics = evaluate_gat(load_gat(result.checkpoint), data)
     assert len(result.losses) == 2 and metrics["pixels"] == 4 * SIZE * SIZE
+
+
+def test_gat_eval_split_resizes_as_gat_test_does(tmp_path):
+    root = write_eval_split(tmp_path, n=1)
+    raw = np.load(root / "eval" / "SegmentationClassNpy" / "s0.npy")
+    item = GatEvalSplit(root, size=20)[0]
+    assert item["image"].shape == (3, 20, 20) and item["depth"].shape == (1, 20, 20)
+    # nearest as torch's F.interpolate: output pixel i takes input pixel floor(i * in / out)
+    rows = (np.arange(20) * raw.shape[0] / 20).astype(int)
+    cols = (np.arange(20) * raw.shape[1] / 20).astype(int)
+    assert torch.equal(item["label"], torch.from_numpy(raw[rows][:, cols].astype(np.int64)))
