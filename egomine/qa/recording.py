@@ -402,11 +402,14 @@ def write_recording(manifest: Manifest, out: Path, items: list[str] | None = Non
     dec = decisions(manifest.store_path)
     grpc_url = None
     if spawn:
-        rr.spawn(connect=False)
+        from egomine.qa.screenshot import viewer_executable
+
+        rr.spawn(connect=False, executable_path=str(viewer_executable()))
         grpc_url = "rerun+http://127.0.0.1:9876/proxy"
     if serve:
         hub = rr.RecordingStream(APP_ID, recording_id=f"{manifest.name}-server", send_properties=False)
         grpc_url = hub.serve_grpc()
+        hub.send_recording_name("egomine qa server (no data; the items follow)")
         print(f"serving the recording at {grpc_url} (open it with: rerun --connect {grpc_url})")
         _SERVED.append(hub)  # the server lives as long as its stream
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
