@@ -34,6 +34,8 @@ from egomine.io.ego4d import (
     read_fho,
 )
 from egomine.io.epic import (
+    NARRATION_COLUMNS,
+    TEST_COLUMNS,
     ClassTable,
     NarrationTable,
     _records,
@@ -44,7 +46,7 @@ from egomine.io.epic import (
     read_video_info,
 )
 from egomine.io.frames import FrameSource, RgbFramesFolder, RgbFramesTar, VideoFile, open_frame_source
-from egomine.io.generic import is_generic_header, read_generic_narrations
+from egomine.io.generic import GENERIC_COLUMNS, is_generic_header, read_generic_narrations
 from egomine.io.hoa import HOADetections
 from egomine.io.paths import safe_join, validate_id
 from egomine.io.problems import InputProblem
@@ -215,6 +217,9 @@ class Dataset:
             header = next(_records(path, per_row_text=True), (1, []))[1]
             if is_generic_header(header):
                 return read_generic_narrations(path, self.frame_rate)
+            if tuple(header) not in (NARRATION_COLUMNS, TEST_COLUMNS):
+                raise InputError(path, f"expected a header with columns {','.join(GENERIC_COLUMNS)} (or an "
+                                 f"EPIC-KITCHENS narration CSV), got {','.join(header)!r}", line=1)
         return read_narrations(path)
 
     def source_place(self, n: Narration) -> tuple[str, int | None]:
