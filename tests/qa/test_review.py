@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import pytest
@@ -45,10 +46,9 @@ def test_bad_requests_are_clear_errors(tmp_path):
 
 
 def _exported(manifest_file, out) -> set[str]:
-    """Sample ids in a GAT export (file names start with the id)."""
+    """Sample ids in a GAT export, as its export.json records them."""
     assert main(["export", "-m", str(manifest_file), "--format", "gat", "-o", str(out), "--overwrite"]) == 0
-    names = [p.name for p in out.rglob("*") if p.is_file() and p.suffix in (".jpg",)]
-    return {n.removesuffix(".jpg").removesuffix("-img") for n in names}
+    return set(json.loads((out / "export.json").read_text())["sample_ids"])
 
 
 def test_decisions_survive_a_rerun_and_change_exports(mined, tmp_path):
