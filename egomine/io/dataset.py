@@ -191,6 +191,7 @@ class Dataset:
         self._folder_stats: dict[str, tuple[int, int, str]] = {}
         self._fho: list[FhoAction] | None = None
         self._fho_by_video: dict[str, list[FhoAction]] | None = None
+        self._participants: dict[str, str] = {}  # told by callers that know (egomine.engine.runner)
 
     # ------------------------------------------------------------ annotations
 
@@ -295,10 +296,16 @@ class Dataset:
     def video_ids(self) -> list[str]:
         return sorted({n.video_id for n in self.narrations().rows})
 
+    def know_participant(self, video_id: str, participant_id: str) -> None:
+        """Tell the participant folder of a video (an item's), so that finding it reads no narrations."""
+        self._participants.setdefault(video_id, participant_id)
+
     def participant_of(self, video_id: str) -> str:
         """Participant folder of a video ('' for layouts without one)."""
         if self.config.format == "ego4d":
             return ""
+        if video_id in self._participants:
+            return self._participants[video_id]
         for n in self.narrations().rows:
             if n.video_id == video_id:
                 return n.participant_id
