@@ -173,6 +173,8 @@ class _ItemLogger:
                  f"`egomine review -m {_shown(self.m.path)} --reject {it.id}`", ""]
         if error:
             lines += [f"**not recorded**: {error}", ""]
+        missing = [n for n, spec in self.run.specs.items() if spec.scope == "item" and n not in self.res]
+        other += [f"not computed (or stale): {', '.join(missing)}"] if missing else []
         lines += ["; ".join(([", ".join(ok) + " ok"] if ok else []) + other) or "no stage results", "",
                   f"*{L.LEGEND}*"]
         self.log(L.CARD, rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN))
