@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import logging
 
+import pytest
+
 from egomine.engine import runner
 from egomine.engine.context import DATASET_ITEM
 from egomine.engine.store import Store
@@ -64,3 +66,20 @@ def test_clips_explain_prints_each_take_and_why(synth_root, tmp_path, capsys):
         line = next(ln for ln in out if ln.startswith(item_id))
         assert ("paired with " + gt.tooluse_narration_id) in line if gt.tooluse_narration_id else "no fitting verb" in line
     assert out[-1].startswith(f"{len(truth)} takes of tools: ")
+
+
+def test_wild_takes_pair_with_their_true_use(tmp_path):
+    # `wild` narrates as EPIC does: "take knife", "slice bread" (the tool unnamed), "put down knife".
+    from egomine.synth import generate
+    from egomine.synth.presets import PRESETS
+
+    if "wild" not in PRESETS:
+        pytest.skip("no `wild` synthetic preset in this tree")
+    root = tmp_path / "wild"
+    generate(root, preset="wild", seed=2, n_videos=1, interactions_per_video=5)
+    m = make_manifest(root, tmp_path / "store")
+    runner.run_pipeline(m, "clips", progress=False)
+    items, truth = _clips(m)["items"], load_ground_truth(root)
+    assert sorted(items) == sorted(truth) and any(gt.tooluse_narration_id for gt in truth.values())
+    for item_id, gt in truth.items():
+        assert (items[item_id]["use"] or {}).get("narration_id") == gt.tooluse_narration_id, items[item_id]["pairing"]
