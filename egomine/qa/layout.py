@@ -6,7 +6,7 @@ rerun gives the recordings of an application one blueprint), so views are found 
     decision  contact | pre-contact | crop              the sample as it was decided and as it is trained
     evidence  item card | per-frame plots | tabs: numbers, window frames, matches, tool use, ..., grasps
 
-Only the entity paths below are relied on; ``recording.py`` logs to them.
+Only the entity paths below are relied on; ``egomine.qa.draw`` logs to them.
 """
 
 from __future__ import annotations

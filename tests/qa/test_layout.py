@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 from egomine.mining import dets
+from egomine.qa.draw import focus_region
 from egomine.qa.layout import MAX_PLOTS, md_table, plot_groups
-from egomine.qa.recording import focus_region
 from egomine.qa.series import box_gap_px, frame_records, hand_clearance
 from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection
 

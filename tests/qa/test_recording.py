@@ -14,7 +14,7 @@ from rerun.chunk import RrdReader
 from egomine.engine import runner
 from egomine.engine.results import item_results, manifest_items
 from egomine.errors import EgomineError, InputError
-from egomine.qa import recording
+from egomine.qa import draw, recording
 from egomine.qa.recording import write_recording
 from tests.conftest import make_manifest
 
@@ -107,7 +107,7 @@ def test_a_broken_item_is_listed_and_the_others_recorded(with_grasps, tmp_path, 
     m = with_grasps
     _, items = manifest_items(m)
     broken = items[1].id
-    real = recording._ItemLogger.frames
+    real = draw.ItemLogger.frames
 
     class Missing:
         def __init__(self, frames):
@@ -116,7 +116,7 @@ def test_a_broken_item_is_listed_and_the_others_recorded(with_grasps, tmp_path, 
         def read(self, f):
             raise InputError(f"/data/rgb_frames/{broken}/frame_{f:010d}.jpg", "no such frame")
 
-    monkeypatch.setattr(recording._ItemLogger, "frames",
+    monkeypatch.setattr(draw.ItemLogger, "frames",
                         property(lambda s: Missing(real.fget(s)) if s.item.id == broken else real.fget(s)))
     problems: list = []
     out = write_recording(m, tmp_path / "qa.rrd", stride=50, problems=problems)
