@@ -181,6 +181,112 @@ def kill_and_resume(root: Path, work: Path, kills: int = 20, seed: int = 0) -> d
     return out
 
 
+# -- no-op re-run of a large cached store (issue 18) ----------------------------------------------
+def build_cached_store(base: Path, out: Path, n_items: int, seed: int = 0) -> tuple[Path, Path]:
+    """A dataset of ``n_items`` items (``base``'s narrations copied) and a store holding every
+    stage's result of every item, as a finished ``egomine run shard`` leaves it; returns the
+    manifest and store paths. The base items are mined for real; the copies' records are the base
+    records under the copies' own keys (the same objects), written without fsync: building 10,000
+    items takes seconds, not the hours mining them would."""
+    from egomine.engine.context import RunContext
+    from egomine.engine.runner import item_key, items_from, key_material, plan_for, run_pipeline
+    from egomine.engine.stage import discover
+    from egomine.manifest import load_manifest
+
+    shutil.rmtree(out, ignore_errors=True)
+    out.mkdir(parents=True)
+    m0 = load_manifest(write_manifest(out / "base.yaml", base, out / "base-store"))
+    per_copy = run_pipeline(m0, "clips", progress=False).items
+    root = replicate(base, out / "data", max(1, -(-n_items // max(per_copy, 1))))
+    store = out / "store"
+    manifest = write_manifest(out / "noop.yaml", root, store)
+    m = load_manifest(manifest)
+    run_pipeline(m, "clips", progress=False)
+    run = RunContext(m, discover())
+    items = items_from(run, run.store.read_record("clips", run.store.latest_key("clips", "__dataset__")))
+    # The base items (copy 0, the original ids) are mined for real, the others copy their records.
+    with open(base / NARRATIONS, newline="") as fh:
+        base_ids = {r["narration_id"] for r in csv.DictReader(fh)} & {it.id for it in items}
+    run_pipeline(m, "shard", items=sorted(base_ids), progress=False)
+    _, plan = plan_for(run.specs, "shard")
+    originals = {}
+    for it in items:
+        if it.id in base_ids:
+            keys: dict[str, str] = {}
+            for name in plan:
+                keys[name] = item_key(run, run.specs[name], it, keys)[0]
+            originals[it.id] = {name: run.store.read_record(name, keys[name]) for name in plan}
+    for it in items:
+        if it.id in base_ids:
+            continue
+        video, _, n = it.id.rpartition("_")
+        src = originals[f"{video}_{int(n) % 1000}"]
+        keys = {}
+        for name in plan:
+            spec = run.specs[name]
+            keys[name], upstream = item_key(run, spec, it, keys)
+            r = src[name]
+            outputs = dict(r.outputs)
+            if name == "shard" and "data" in outputs:  # a sample's metadata names its own item
+                from egomine.engine.keys import canonical_json, sha256_hex
+
+                data = canonical_json({**run.store.get_json(outputs["data"]), "sample_id": it.id})
+                outputs["data"] = sha256_hex(data)
+                obj = run.store.object_path(outputs["data"])
+                obj.parent.mkdir(parents=True, exist_ok=True)
+                obj.write_bytes(data)
+            r2 = type(r)(key=keys[name], stage=name, item=it.id, status=r.status, reason=r.reason, numbers=r.numbers,
+                         outputs=outputs, message=r.message, seconds=r.seconds,
+                         material=key_material(run, spec, it.id, upstream))
+            path = run.store.record_path(name, keys[name])
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(r2.to_json())
+            latest = run.store.latest_path(name, it.id)
+            latest.parent.mkdir(parents=True, exist_ok=True)
+            latest.write_text(json.dumps({"key": keys[name]}))
+    return manifest, store
+
+
+def noop_bench(out: Path | None = None, n_items: int = 10000, seed: int = 0) -> dict:
+    """Time ``egomine run shard`` on a store with ``n_items`` cached items: the first re-run (it
+    reads every record file and writes the record index and the shards), then the no-op re-run
+    in-process (``run_s``: the target is at most 1 s for 10,000 items) and as a CLI process (``cli_s``:
+    interpreter start and imports included)."""
+    from egomine.engine.runner import run_pipeline
+    from egomine.manifest import load_manifest
+    from egomine.synth import generate
+
+    own = out is None
+    out = Path(tempfile.mkdtemp(prefix="egomine-noop-")) if own else Path(out)
+    try:
+        base = out / "base"
+        if not (base / NARRATIONS).exists():
+            generate(base, preset="easy", seed=seed, n_videos=1, interactions_per_video=3)
+        t0 = time.perf_counter()
+        manifest, store = build_cached_store(base, out / "big", n_items, seed)
+        build_s = time.perf_counter() - t0
+        m = load_manifest(manifest)
+        t0 = time.perf_counter()
+        first = run_pipeline(m, "shard", progress=False)
+        first_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        again = run_pipeline(m, "shard", progress=False)
+        run_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        p = subprocess.run([sys.executable, "-m", "egomine.cli", "run", "shard", "-m", str(manifest), "-q"],
+                           capture_output=True)
+        cli_s = time.perf_counter() - t0
+        if p.returncode != 0:
+            raise RuntimeError(f"no-op CLI run failed:\n{p.stderr.decode()[-2000:]}")
+        return {"items": again.items, "build_s": round(build_s, 1), "first_rerun_s": round(first_s, 2),
+                "first_rerun_executed": first.executed, "run_s": round(run_s, 3), "executed": again.executed,
+                "dispatched": again.dispatched, "cli_s": round(cli_s, 2),
+                "samples": again.stages["shard"].ok}
+    finally:
+        if own:
+            shutil.rmtree(out, ignore_errors=True)
+
+
 def _has_ray() -> bool:
     try:
         import ray  # noqa: F401
@@ -259,6 +365,10 @@ def format_scale(res: dict) -> str:
     if "real_items" in n:
         r = n["real_items"]
         lines.append(f"| no-op re-run of {r['items']} mined items (all stages ok) | {r['run_s']} s |")
+    if "noop_big" in res:
+        b = res["noop_big"]
+        lines.append(f"| no-op re-run of {b['items']:,} cached items (record index, no worker) | {b['run_s']} s "
+                     f"in-process, {b['cli_s']} s as a CLI process; first re-run after building {b['first_rerun_s']} s |")
     if "crash" in res:
         c = res["crash"]
         bad = len(c["unreadable"]) + len(c["lost"]) + len(c["differ"])
@@ -275,11 +385,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-ray", action="store_true")
     ap.add_argument("--kills", type=int, default=50, help="SIGKILLs for the crash/resume check (0: skip)")
     ap.add_argument("--results", default="bench-results", help="folder for scale.json and scale.md")
+    ap.add_argument("--noop-items", type=int, default=10000, help="items of the cached store for the no-op re-run")
+    ap.add_argument("--noop-only", action="store_true", help="only the no-op re-run of a large cached store")
     a = ap.parse_args(argv)
     if a.child:
         _child_main(a.child[0], a.child[1], a.child[2], int(a.child[3]))
         return 0
+    if a.noop_only:
+        res = noop_bench(Path(a.out) / "noop" if a.out else None, n_items=a.noop_items)
+        print(json.dumps(res, indent=1))
+        return 0
     res = run_scale_bench(Path(a.out) if a.out else None, copies=a.copies, ray=not a.no_ray, kills=a.kills)
+    res["noop_big"] = noop_bench(Path(a.out) / "noop" if a.out else None, n_items=a.noop_items)
     results = Path(a.results)
     results.mkdir(parents=True, exist_ok=True)
     (results / "scale.json").write_text(json.dumps(res, indent=1))

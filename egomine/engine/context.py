@@ -89,6 +89,7 @@ class RunContext:
         self._identities: dict[str, dict[str, Any]] = {}
         self._templates: dict[str, KeyTemplate] = {}
         self.data_hashes: dict[str, str] = {}  # video id -> hash of its data (egomine.engine.runner)
+        self.plan_ids: dict[tuple[str, ...], str] = {}  # plan -> hash of its stages' key templates
 
     @cached_property
     def dataset(self):

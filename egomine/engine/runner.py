@@ -122,10 +122,13 @@ def _key(m: dict[str, Any]) -> str:
     return stage_key(m["stage"], m["version"], m["params"], m["backends"], m["item"], m["upstream"])
 
 
-def video_data_hash(run: RunContext, video: str) -> str:
+def video_data_hash(run: RunContext, video: str, participant: str | None = None) -> str:
     """The hash of a video's data and how the dataset reads it (thresholds, sources), not where it
     lies; computed once per video and run context."""
     if video not in run.data_hashes:
+        if participant and hasattr(run.dataset, "know_participant"):
+            # The item knows its participant folder: finding it needs no read of the narrations.
+            run.dataset.know_participant(video, participant)
         cfg = run.manifest.dataset.model_dump(exclude={"root"})
         try:
             files = run.dataset.fingerprint(video)
@@ -140,7 +143,7 @@ def item_upstream(run: RunContext, spec: StageSpec, item: Item, keys: dict[str, 
     up = {"item": item.hash}
     video = item.data.get("video_id")
     if video:
-        up["data"] = video_data_hash(run, video)
+        up["data"] = video_data_hash(run, video, item.data.get("participant_id"))
     for name in spec.inputs:
         up[name] = keys[name]
     return up
@@ -149,7 +152,8 @@ def item_upstream(run: RunContext, spec: StageSpec, item: Item, keys: dict[str, 
 def item_key(run: RunContext, spec: StageSpec, item: Item, keys: dict[str, str]) -> tuple[str, dict[str, str]]:
     """The key of ``spec`` for ``item`` given its upstream keys, and the upstream part of it."""
     up = item_upstream(run, spec, item, keys)
-    return run.key_template(spec.name).key(item.id, up), up
+    # Item ids are checked (check_item_id), stage names are identifiers, the values hex digests.
+    return run.key_template(spec.name).key_plain(item.id, up), up
 
 
 # -- executing one stage -----------------------------------------------------------------------
@@ -215,10 +219,28 @@ def _retry(status: str, reason: str | None, spec: StageSpec, ok: dict[str, bool]
 
 
 def items_from(run: RunContext, rec: ResultRecord) -> list[Item]:
+    """The items of a dataset stage's record, with their hashes (kept beside the record index:
+    hashing 10,000 items' JSON would be most of a no-op run)."""
     if rec.status != "ok":
         return []
     data = StageResult(run.store, rec).data
-    return [Item(check_item_id(d["id"]), d) for d in data.get("items", [])]
+    items = [Item(check_item_id(d["id"]), d) for d in data.get("items", [])]
+    memo = run.store.root / "index" / "items" / f"{rec.outputs['data']}.json"
+    try:
+        hashes = json.loads(memo.read_bytes())
+        if not isinstance(hashes, list) or len(hashes) != len(items):
+            raise ValueError("stale")
+    except (OSError, ValueError):
+        hashes = [it.hash for it in items]
+        try:
+            from egomine.engine.store import atomic_write
+
+            atomic_write(memo, json.dumps(hashes).encode(), durable=False)
+        except OSError:
+            pass  # a read-only store: hashed again next time
+    for it, h in zip(items, hashes, strict=True):
+        it.__dict__["hash"] = h  # the cached_property's slot
+    return items
 
 
 def process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
@@ -271,18 +293,35 @@ def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
     return events
 
 
+def plan_keys(run: RunContext, index: RecordIndex, item: Item, plan: list[str]) -> list[str]:
+    """The keys of ``plan``'s stages for ``item``, from the record index when it has them under the
+    hash of all they derive from (the plan's key templates, the item, its video's data)."""
+    if tuple(plan) not in run.plan_ids:
+        parts = [run.key_template(n).identity + "<" + ",".join(run.specs[n].inputs) for n in plan]
+        run.plan_ids[tuple(plan)] = sha256_hex("|".join(parts).encode())
+    video = item.data.get("video_id")
+    data = video_data_hash(run, video, item.data.get("participant_id")) if video else ""
+    memo = sha256_hex(f"{run.plan_ids[tuple(plan)]}:{item.id}:{item.hash}:{data}".encode())
+    keys = index.item_keys(memo)
+    if keys is None or len(keys) != len(plan):
+        by_name: dict[str, str] = {}
+        for name in plan:
+            by_name[name] = item_key(run, run.specs[name], item, by_name)[0]
+        keys = [by_name[n] for n in plan]
+        index.learn_item_keys(memo, keys)
+    return keys
+
+
 def cached_events(run: RunContext, index: RecordIndex, item: Item, plan: list[str],
                   force: set[str]) -> list[Event] | None:
     """The item's events if every stage of ``plan`` is a cache hit that stays (checked in this
     process: the record index, else the record file), or None when something must run."""
-    keys: dict[str, str] = {}
+    if force.intersection(plan):
+        return None
     ok: dict[str, bool] = {}
     events: list[Event] = []
-    for name in plan:
-        if name in force:
-            return None
+    for name, key in zip(plan, plan_keys(run, index, item, plan), strict=True):
         spec = run.specs[name]
-        key = keys[name] = item_key(run, spec, item, keys)[0]
         hit = index.lookup(name, key)
         token = None
         if hit is None:
@@ -294,7 +333,7 @@ def cached_events(run: RunContext, index: RecordIndex, item: Item, plan: list[st
             if not _retry(*hit, spec, ok):
                 # Read from its file: perhaps written by a run killed before it moved the pointer.
                 run.store.point_latest(name, item.id, key)
-        if _retry(*hit, spec, ok):
+        if hit[0] == "failed" or (hit[1] == "upstream_not_ok" and _retry(*hit, spec, ok)):
             return None
         ok[name] = hit[0] == "ok"
         events.append((name, hit[0], hit[1], True, key, token))
@@ -314,9 +353,37 @@ def validate_stage_config(run: RunContext) -> None:
         if name not in run.specs:
             raise ManifestError(f"stages.{name}", f"unknown stage; known: {', '.join(sorted(run.specs))}",
                                 run.manifest.path)
+    from egomine.backends.registry import BackendError
+
     for name in run.specs:
         run.params(name)  # types and ranges (egomine.engine.params)
-        run.backend_identities(name)
+        try:
+            run.backend_identities(name)
+            for cap in run.specs[name].backends:
+                check_backend_config(cap, run.backend_spec(name, cap))
+        except BackendError as e:
+            raise EgomineError(f"{run.manifest.path}: {e}") from None
+
+
+def check_backend_config(capability: str, spec: Any) -> None:
+    """A backend's ``config`` is refused before any work: a backend without weights (the classical
+    ones, cheap) is created; a learned one's factory signature is bound (no model is loaded)."""
+    import inspect
+
+    from egomine.backends import registry
+    from egomine.backends.registry import BackendError
+
+    entry = registry.available(capability)[spec.name]
+    if not entry.needs_weights:
+        registry.create(capability, spec)
+        return
+    sig = inspect.signature(entry.factory)
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in sig.parameters.values()):
+        return
+    try:
+        sig.bind(spec.weights, **spec.config)
+    except TypeError as e:
+        raise BackendError(f"backends.{capability}.config: {e}") from None
 
 
 def plan_for(specs: dict[str, StageSpec], target: str | list[str]) -> tuple[list[str], list[str]]:
