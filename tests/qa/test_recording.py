@@ -9,11 +9,13 @@ from collections import defaultdict
 from pathlib import Path
 
 import pytest
+import yaml
 from rerun.chunk import RrdReader
 
+from egomine.cli import main
 from egomine.engine import runner
 from egomine.engine.results import item_results, manifest_items
-from egomine.errors import EgomineError, InputError
+from egomine.errors import EXIT_ITEMS_FAILED, EgomineError, InputError
 from egomine.qa import draw, recording
 from egomine.qa.recording import write_recording
 from tests.conftest import make_manifest
@@ -118,10 +120,13 @@ def test_a_broken_item_is_listed_and_the_others_recorded(with_grasps, tmp_path, 
 
     monkeypatch.setattr(draw.ItemLogger, "frames",
                         property(lambda s: Missing(real.fget(s)) if s.item.id == broken else real.fget(s)))
-    problems: list = []
-    out = write_recording(m, tmp_path / "qa.rrd", stride=50, problems=problems)
-    assert [p for p, _ in problems] == [broken] and "no such frame" in problems[0][1]
-    assert broken in capsys.readouterr().err
+    mfile = tmp_path / "m.yaml"  # through the command line: its exit code says items were left out
+    mfile.write_text(yaml.safe_dump({"name": m.name, "store": str(m.store_path),
+                                     "dataset": m.dataset.model_dump(mode="json")}))
+    out = tmp_path / "qa.rrd"
+    assert main(["qa", "-m", str(mfile), "-o", str(out), "--stride", "50"]) == EXIT_ITEMS_FAILED
+    err = capsys.readouterr().err
+    assert f"qa: {broken}: not recorded" in err and "no such frame" in err and "1 item(s) could not be recorded" in err
     recs = _read(out)
     assert len(recs) == len(items)
     by_item = {rid.split("-", 2)[2].rsplit("-", 1)[0]: r for rid, r in recs.items()}
