@@ -209,7 +209,8 @@ def test_never_an_empty_mask_where_plain_grabcut_finds_one(full_hd):
         box = tuple(v * s for v in box)
     plain = _plain_grabcut(img, box)
     assert plain.any()
-    seg = create("segment", BackendSpec("classical"))
+    # Above the working size by default; at EPIC's 456x256 with the option (old output by default).
+    seg = create("segment", BackendSpec("classical", config={} if full_hd else {"small_rect_fallback": True}))
     seg.set_image(img)
     m = seg.predict(box=box).mask
     assert m.any() and mask_iou(m, obj) >= mask_iou(plain, obj) - 0.05

@@ -4,9 +4,12 @@ Frames larger than the working size (``work_side``, the longer side, default 640
 on a copy scaled down to it (INTER_AREA), and the masks scaled back up: every pixel parameter here
 (margins, gaps, bands, seed radii) is tuned on EPIC's 456x256 frames, and at 1080p a 1 px boundary
 band or a 4 px part gap mean a quarter of what they should. Frames at or below the working size take
-the path they always took. Where GrabCut in the crop around the box finds nothing, plain
-``cv2.grabCut`` with the box as its rectangle on the whole (working-size) image is tried, and on
-the full-size frame after that: the object mask is never empty where GrabCut itself finds one.
+the path they always took. Where GrabCut in the crop around the box finds nothing in a larger frame,
+plain ``cv2.grabCut`` with the box as its rectangle on the whole working-size image is tried, and on
+the full-size frame after that: the object mask is never empty where GrabCut itself finds one
+(``small_rect_fallback`` does the same for frames at or below the working size, 456x256 EPIC
+frames included; off by default so that their output, and the bench measured on them, stay as
+they were).
 
 Prompts follow the SAM semantics the stages use: a box and/or points with labels (1 positive,
 0 negative). With points and a box, all points are taken to lie on the object (the negatives mark
@@ -59,10 +62,14 @@ class ClassicalSegmenter:
     # IoU 0.64 -> 0.69).
     # Parts of the object GrabCut separates (a joint of table colour) are kept within 4 px.
     def __init__(self, iters: int = 1, margin_px: int = 1, refine_band_px: int = 1, part_gap_px: int = 4,
-                 refine_threshold: float = 0.6, refine_window_px: int = 9, work_side: int = 640):
+                 refine_threshold: float = 0.6, refine_window_px: int = 9, work_side: int = 640,
+                 small_rect_fallback: bool = False):
         if int(work_side) < 64:
             raise ValueError(f"work_side must be at least 64 px, got {work_side}")
         self.work_side = int(work_side)
+        # Frames at or below the working size keep their old output unless this is set (the accuracy
+        # bench is measured on them: on 12 `hard` items the fallback changed one contact record).
+        self.small_rect_fallback = bool(small_rect_fallback)
         self.iters = int(iters)
         self.margin_px = int(margin_px)
         self.part_gap_px = int(part_gap_px)
@@ -131,7 +138,7 @@ class ClassicalSegmenter:
                 part_gap_px=self.part_gap_px,
                 refine=self.refine,
             )
-            if not mask.any():
+            if not mask.any() and (self.scale < 1.0 or self.small_rect_fallback):
                 mask = grabcut_rect(self.image, box)
                 score = mask_score(self.image, mask)
             self._objects[key] = (mask, score)
