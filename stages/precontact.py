@@ -39,7 +39,6 @@ from egomine.mining.precontact import (
     homography_config,
     projected_box,
     spread,
-    union_box,
 )
 from egomine.types import box_iou
 
@@ -77,7 +76,7 @@ PARAMS = {
     "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
     "plate": True,  # object mask from the scene the object leaves behind (egomine.mining.plate)
     "plate_min_gap_s": 0.17,  # the plate frame is at least this long after contact (seconds)
-    "plate_max_tries": 2,
+    "plate_max_tries": 3,
     "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this
     "plate_min_diff": 18.0,  # Lab distance below which a change is noise
     "plate_min_area_ratio": 0.08,  # a footprint smaller than this share of the box is not the object
@@ -87,7 +86,7 @@ PARAMS = {
 }
 
 
-def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p, rate: float):
+def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p, rate: float, near):
     """The object in the pre-contact frame: its footprint against a later frame where it has gone
     (see egomine.mining.plate), else the segmenter prompted with the box. Returns
     (mask, score, source, numbers)."""
@@ -99,7 +98,7 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
         cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": p.plate_region_scale})
         feats = RegionFeatures(feats.source, frames, box_p, cfg)
         for g in plate_frames(frames, cf, box_p, min_gap=round(p.plate_min_gap_s * rate),
-                              clearance_px=p.hand_clearance_px, max_object_iou=0.3)[: p.plate_max_tries]:
+                              clearance_px=p.hand_clearance_px, max_object_iou=0.3, near=near)[: p.plate_max_tries]:
             est, _, _ = feats.homography(f, g, ctx.seed)
             reason, hnums = check_homography(est, box_p, feats.cfg.limits)
             if reason is not None:
@@ -140,7 +139,9 @@ def _views(ctx, feats: RegionFeatures, frames, cf: int, box_c, cands) -> tuple[l
                 row["box_match_iou"] = box_match_iou(est.H, box_c, box_f)
                 if row["box_match_iou"] < p.min_box_iou:
                     reason = "object_moved"
-            box_v = union_box(carried, box_f) if box_f != box_c else carried
+            # The contact box carried here covers the whole object even where the box detected here is
+            # cut or jittered; a detected box that matches it is a second estimate of the same box.
+            box_v = tuple((a + b) / 2 for a, b in zip(carried, box_f, strict=True)) if box_f != box_c else carried
         row["rejected"] = reason
         rows.append(row)
         if reason is None:
@@ -200,7 +201,7 @@ def run(ctx) -> Outcome:
     est, pa, pb, _ = feats.homography_near(cf, f, ctx.seed, box_c, p.local_scale)  # the inlier matches for QA
     img_p = feats.image(f)
     grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
-    obj_mask, obj_score, source_name, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p, rate)
+    obj_mask, obj_score, source_name, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p, rate, near)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
     # Into the object's own colours: not onto table seen through a ring handle the mask filled. Kept

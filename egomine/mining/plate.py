@@ -18,15 +18,19 @@ from egomine.types import Box, FrameDetections, box_area, box_intersection, box_
 
 
 def plate_frames(frames: dict[int, FrameDetections], contact_frame: int, box: Box, *, min_gap: int,
-                 clearance_px: float, max_object_iou: float) -> list[int]:
+                 clearance_px: float, max_object_iou: float, near=None) -> list[int]:
     """Frames after contact, earliest first (least camera motion), where no hand box comes near
-    ``box`` and no detected object still sits on it (the taken object has left)."""
+    ``box`` (with ``near``, an egomine.mining.cleanview.HandNearness: no tracked hand nor its arm)
+    and no detected object still sits on it (the taken object has left)."""
     out = []
     for f in sorted(frames):
         if f < contact_frame + min_gap:
             continue
         d = frames[f]
-        if any(box_intersection(box, dets.expand_box(h.box, clearance_px)) for h in d.hands):
+        if near is not None:
+            if near.near(f, box):
+                continue
+        elif any(box_intersection(box, dets.expand_box(h.box, clearance_px)) for h in d.hands):
             continue
         if any(box_iou(o.box, box) > max_object_iou for o in d.objects):
             continue
