@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import os
 import shutil
 
 import cv2
@@ -168,6 +169,25 @@ def test_config_errors(tmp_path):
     with pytest.raises(ManifestError, match="narrations\\[0\\]"):
         ds.narrations()
     assert any("escapes" in p.reason for p in ds.check())
+
+
+def test_annotations_detections_and_frames_linked_from_elsewhere_are_followed(tmp_path):
+    config = _make_epic(tmp_path / "data", bad_row=False)
+    root, disk = tmp_path / "data", tmp_path / "other-disk"
+    disk.mkdir()
+    for rel in ("annotations", "hand-objects", "P01/rgb_frames/P01_01"):
+        shutil.move(root / rel, disk / rel.replace("/", "_"))
+        os.symlink(disk / rel.replace("/", "_"), root / rel)
+    ds = Dataset(config, tmp_path)
+    assert [p.reason for p in ds.check() if "P01_01" in p.reason or "P01_01" in p.path] == []
+    fp = ds.fingerprint("P01_01")
+    assert fp["frames"]["path"] == "P01/rgb_frames/P01_01" and fp["detections"]["path"] == "hand-objects/P01/P01_01.pkl"
+    assert {n.source.rpartition(":")[0] for n in ds.narrations().rows} == {"annotations/EPIC_100_train.csv"}
+    # A link that leads nowhere is an input error naming the place, not a traceback.
+    (disk / "P01_rgb_frames_P01_01").rename(disk / "gone")
+    problems = Dataset(config, tmp_path).check()
+    assert any(p.path == str(root.resolve() / "P01/rgb_frames/P01_01") and "no frames for video P01_01" in p.reason
+               for p in problems), problems
 
 
 def test_ego4d_layout_without_participant_folders(tmp_path):
