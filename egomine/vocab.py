@@ -13,6 +13,7 @@ knife); Ego4D narrations have no class files, so the tables also list raw lemmas
 from __future__ import annotations
 
 import csv
+import hashlib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import cache
@@ -230,6 +231,15 @@ def load_vocabulary(data: Path = DATA) -> Vocabulary:
 @cache
 def default() -> Vocabulary:
     return load_vocabulary()
+
+
+def tables_sha256(data: Path = DATA) -> str:
+    """A hash of the package's tables: stage keys that depend on them include it, so an edited
+    table recomputes what it changes."""
+    h = hashlib.sha256()
+    for name in ("tools.csv", "tool_use_verbs.csv", "holding_verbs.csv"):
+        h.update(name.encode() + b"\0" + (data / name).read_bytes() + b"\0")
+    return h.hexdigest()[:16]
 
 
 _V = default()

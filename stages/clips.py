@@ -26,6 +26,7 @@ PARAMS = {
     "tools": list(vocab.TOOLS),  # tool classes to mine (extra_tools are mined as well)
     "extra_tools": [],  # rows like egomine/data/tools.csv: {tool, nouns, affordance}
     "extra_use_verbs": [],  # rows like egomine/data/tool_use_verbs.csv: {verb, instances, tools, ...}
+    "tables": vocab.tables_sha256(),  # the package tables' hash (a key input; not meant to be set)
 }
 CODES = ("paired", "ended_by_release", "ended_by_clean", "ended_by_retake", "no_use_within_gap",
          "no_use_before_end")

@@ -184,6 +184,16 @@ def test_a_bad_table_row_names_its_file_and_line(tmp_path):
         vocab.load_vocabulary(tmp_path)
 
 
+def test_an_edited_table_changes_the_hash_the_clips_key_includes(tmp_path):
+    for name in ("tools.csv", "tool_use_verbs.csv", "holding_verbs.csv"):
+        (tmp_path / name).write_bytes((vocab.DATA / name).read_bytes())
+    assert vocab.tables_sha256(tmp_path) == vocab.tables_sha256()
+    with open(tmp_path / "tool_use_verbs.csv", "a") as f:
+        f.write("-1,whittle,whittle,knife,cut,,\n")
+    assert vocab.tables_sha256(tmp_path) != vocab.tables_sha256()
+    assert vocab.load_vocabulary(tmp_path).classify("whittle")[1].fits("knife")
+
+
 def test_the_package_tables_keep_the_names_other_modules_use():
     assert vocab.TOOLS[:13] == ("knife", "cup", "scissors", "hammer", "fork", "screwdriver", "spatula", "ladle",
                                 "pan", "shovel", "spoon", "drill", "trowel")
@@ -209,9 +219,9 @@ def test_pairing_on_hand_labelled_real_takes():
     _, _, decisions = _epic()
     with open(LABELS) as f:
         labels = list(csv.DictReader(line for line in f if not line.startswith("#")))
-    assert len(labels) >= 80
+    assert len(labels) >= 80 and {lab["set"] for lab in labels} == {"dev", "heldout"}
     made = correct = wanted = 0
-    for lab in labels:
+    for lab in labels:  # dev and held-out together
         d = decisions[lab["take_id"]]  # every labelled take is a take of a tool
         got = d.use.narration_id if d.use else ""
         made, wanted = made + bool(got), wanted + bool(lab["use_id"])
