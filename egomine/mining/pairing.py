@@ -6,8 +6,8 @@ narration inside that interval whose verb fits the tool as instrument (``egomine
 not it names the tool: "take knife" ... "cut onion". It is not a use when the narration names the tool
 as its target or receptacle ("pour water into cup", "cut knife"), names another instrument ("stir
 with spatula", another spoon), or when another object taken since is the likelier instrument (a
-spatula taken later for a stir; for a pour, any container taken later, the kettle). The first use
-within ``max_gap_s`` of the take wins.
+spatula taken later for a stir; for a pour, anything taken since that the narration does not
+name as the receptacle: the kettle, the milk). The first use within ``max_gap_s`` of the take wins.
 
 Roles come from the narration's words: a noun after "with/using/by" is the instrument, after
 "into/in/onto/on/to/over" the receptacle, after "from/off/out of" the source, otherwise the object;
