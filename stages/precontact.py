@@ -28,7 +28,7 @@ from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, ViewCandidate, choose_view, hand_track, score_views
 from egomine.mining.contact import grasp_from_cover
 from egomine.mining.critical import annotated_first, annotated_precontact
-from egomine.mining.plate import change_mask, plate_frames
+from egomine.mining.plate import footprint_mask, later_frames
 from egomine.mining.precontact import (
     HomographyConfig,
     RegionFeatures,
@@ -75,21 +75,21 @@ PARAMS = {
     "snap_erode_px": 2,
     "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
     "plate": True,  # object mask from the scene the object leaves behind (egomine.mining.plate)
-    "plate_min_gap_s": 0.17,  # the plate frame is at least this long after contact (seconds)
-    "plate_max_tries": 3,
+    "plate_min_gap_s": 0.3,  # later views start this long after contact (seconds): the tool is lifted
+    "plate_views": 4,  # later views the footprint is taken against (at least 2 must register)
     "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this
     "plate_min_diff": 18.0,  # Lab distance below which a change is noise
     "plate_min_area_ratio": 0.08,  # a footprint smaller than this share of the box is not the object
-    "plate_min_box_iou": 0.7,  # the footprint's box must match the object's box
+    "plate_min_box_iou": 0.5,  # the footprint's box must match the object's box
     "plate_union": True,  # the footprint-seeded mask united with the box-seeded one (bench, easy: a
     # footprint missing a cup's body cost 6 points of functional-point accuracy)
 }
 
 
-def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p, rate: float, near):
-    """The object in the pre-contact frame: its footprint against a later frame where it has gone
-    (see egomine.mining.plate), else the segmenter prompted with the box. Returns
-    (mask, score, source, numbers)."""
+def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p, rate: float):
+    """The object in the pre-contact frame: its footprint against later views where it has gone
+    (egomine.mining.plate.footprint_mask) as the segmenter's prior, else the segmenter prompted with
+    the box alone. Returns (mask, score, source, numbers)."""
     p = ctx.params
     numbers: dict = {}
     mask = None
@@ -97,25 +97,24 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
         # The footprint's homography wants many table features: a wider region than the take's.
         cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": p.plate_region_scale})
         feats = RegionFeatures(feats.source, frames, box_p, cfg)
-        for g in plate_frames(frames, cf, box_p, min_gap=round(p.plate_min_gap_s * rate),
-                              clearance_px=p.hand_clearance_px, max_object_iou=0.3, near=near)[: p.plate_max_tries]:
+        views = []
+        for g in later_frames(frames, cf, round(p.plate_min_gap_s * rate), p.plate_views):
             est, _, _ = feats.homography(f, g, ctx.seed)
-            reason, hnums = check_homography(est, box_p, feats.cfg.limits)
+            reason, _ = check_homography(est, box_p, feats.cfg.limits)
             if reason is not None:
                 numbers[f"plate_rejected_{reason}"] = numbers.get(f"plate_rejected_{reason}", 0) + 1
-                continue
-            mask, numbers_g = change_mask(img_p, feats.image(g), est.H, box_p, margin_px=p.hand_margin_px,
-                                          min_diff=p.plate_min_diff)
-            numbers.update(numbers_g, plate_frame=g)
+            else:
+                views.append((feats.image(g), est.H))
+        if len(views) >= 2:
+            mask, more = footprint_mask(img_p, views, box_p, margin_px=p.hand_margin_px, min_diff=p.plate_min_diff)
+            numbers.update(more)
             # A tool's box is tight: its footprint fills it. An arm crossing the box does not.
             footprint = mask_box(mask)
             numbers["plate_box_iou"] = box_iou(footprint, box_p) if footprint else 0.0
-            if (p.plate_min_area_ratio <= numbers_g["plate_area_ratio"] <= 1.0
+            if not (p.plate_min_area_ratio <= more["plate_area_ratio"] <= 1.0
                     and numbers["plate_box_iou"] >= p.plate_min_box_iou):
-                break
-            numbers["plate_rejected_area"] = numbers.get("plate_rejected_area", 0) + 1
-        else:
-            mask = None
+                numbers["plate_rejected_area"] = 1
+                mask = None
     seg = ctx.backend("segment")
     seg.set_image(img_p)
     obj = seg.predict(box=box_p, multimask=True, mask_prior=mask)
@@ -201,7 +200,7 @@ def run(ctx) -> Outcome:
     est, pa, pb, _ = feats.homography_near(cf, f, ctx.seed, box_c, p.local_scale)  # the inlier matches for QA
     img_p = feats.image(f)
     grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
-    obj_mask, obj_score, source_name, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p, rate, near)
+    obj_mask, obj_score, source_name, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p, rate)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
     # Into the object's own colours: not onto table seen through a ring handle the mask filled. Kept

@@ -12,7 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from egomine.geometry.masks import box_mask, fill_holes, largest_component
+from egomine.geometry.masks import box_mask, fill_holes, largest_component, main_components
 from egomine.mining import dets
 from egomine.types import Box, FrameDetections, box_area, box_intersection, box_iou
 
@@ -59,5 +59,43 @@ def change_mask(img_pre: np.ndarray, img_plate: np.ndarray, H_pre_to_plate: np.n
     if mask.any():
         mask = fill_holes(largest_component(mask))
     numbers = {"plate_threshold": thresh, "plate_area": int(mask.sum()),
+               "plate_area_ratio": float(mask.sum()) / max(1.0, box_area(box))}
+    return mask, numbers
+
+
+def later_frames(frames: dict[int, FrameDetections], contact_frame: int, min_gap: int, k: int) -> list[int]:
+    """``k`` frames spread evenly from ``min_gap`` after contact to the end of the window."""
+    later = [f for f in sorted(frames) if f >= contact_frame + min_gap]
+    if len(later) <= k:
+        return later
+    return [later[int(round(i))] for i in np.linspace(0, len(later) - 1, k)]
+
+
+def footprint_mask(img_pre: np.ndarray, views: list[tuple[np.ndarray, np.ndarray]], box: Box, *,
+                   margin_px: float, min_diff: float) -> tuple[np.ndarray, dict]:
+    """Where the object lay: pixels of ``box`` (grown by ``margin_px``) that differ from *every*
+    later view warped back onto the pre-contact frame (``views``: (image, H_pre_to_view)). Once the
+    tool is lifted its place shows table in each of them; a hand, an arm or the tool itself passing
+    over some other spot covers it in some views only, so the per-pixel minimum over views keeps
+    the footprint and drops them. Otsu-thresholded, cleaned, main components."""
+    h, w = img_pre.shape[:2]
+    lab_a = cv2.cvtColor(cv2.GaussianBlur(img_pre, (3, 3), 0), cv2.COLOR_BGR2LAB).astype(np.float32)
+    diff = None
+    for img, H in views:
+        back = cv2.warpPerspective(img, np.linalg.inv(H), (w, h), flags=cv2.INTER_LINEAR,
+                                   borderMode=cv2.BORDER_REPLICATE)
+        lab_b = cv2.cvtColor(cv2.GaussianBlur(back, (3, 3), 0), cv2.COLOR_BGR2LAB).astype(np.float32)
+        d = np.linalg.norm(lab_a - lab_b, axis=2)
+        diff = d if diff is None else np.minimum(diff, d)
+    region = box_mask(img_pre.shape[:2], dets.expand_box(box, margin_px, (w, h)))
+    vals = np.clip(diff[region], 0, 255).astype(np.uint8)
+    otsu, _ = cv2.threshold(vals.reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    thresh = max(float(otsu), min_diff)
+    mask = (diff > thresh) & region
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+    mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
+    if mask.any():
+        mask = fill_holes(main_components(mask, min_frac=0.15, max_gap_px=4))
+    numbers = {"plate_threshold": thresh, "plate_area": int(mask.sum()), "plate_views": len(views),
                "plate_area_ratio": float(mask.sum()) / max(1.0, box_area(box))}
     return mask, numbers
