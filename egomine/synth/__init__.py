@@ -49,6 +49,22 @@ Presets (``egomine.synth.presets``; knobs of ``Preset``):
                 (3 x image motion, at least 1.5 px), 12 % lighting drift, JPEG 75, 5 distractors, a
                 distractor sliding at 0.12 m/s and the target sliding at 0.04 m/s before contact, a
                 1.6x thicker arm and a second hand hovering over the scene.
+    ``wild``    as harsh as real footage (``hard``'s knobs at about its level, plus): hand detections
+                missed more often near contact (+30 % within 8 frames, +8 % per px of blur above 2 px,
+                a forced run of 2-4 missed frames just before contact in half the takes); runs of 2-4
+                frames with the wrong contact state before/after the take and the release; box jitter
+                5 px and 6 % size error; hand boxes of palm+fingers only while in 70 % of takes the hand
+                first reaches beyond the tool (its forearm over the tool, the hand box clear of it) and
+                that reach bumps the tool (1-2.5 cm, 4-12 degrees) in 70 % of those; the hand then waits
+                beside the tool (the clean views) and grasps; cups (half of them mugs) taken by the
+                handle, fingers across the loop; handles and loops 3.5-4.5 px wide in the image; head
+                jerks (1.5-3 degrees in ~0.1 s, mostly turned back) with their motion blur; per-scene
+                worktop style (wood, tiles, stone, plain), wall (cupboards, window), static light field,
+                vignette, colour cast, skin tone, hand shadow and tool sizes (0.8-1.25x); the used tool
+                is put down again; EPIC-style narrations: ``take mug``, ``cut onion`` (the use names only
+                its target), ``put down knife``, sometimes ``open fridge`` between, class ids from the
+                class files (which gain tap, cupboard, drawer, hand, fridge, wash, close). Take windows
+                are at least 1.5 s long.
 
 Ground truth (``InteractionTruth``, read with ``load_ground_truth(root)``, keyed by take narration
     id): contact frame = first frame where the hand mask overlaps the tool mask; valid pre-contact
@@ -59,7 +75,12 @@ Ground truth (``InteractionTruth``, read with ``load_ground_truth(root)``, keyed
     maps 0/1/2); the tool-use contact frame (first frame after the lift where the visible functional
     part overlaps the target mask), its valid pre-contact frames (tool held, GT tool/target box IoU
     < 0.3, functional part wholly visible) and the functional mask there. Functional affordance
-    names: knife cut, spoon scoop, spatula support, fork stick, cup contain.
+    names: knife cut, spoon scoop, spatula support, fork stick, cup contain. For every frame of the
+    take window (segment start to lift) the whole tool's label map (``tool_labels(frame)``, hidden
+    parts included) and whether it is a clean view (``is_clean(frame)``: no hand or arm pixel over the
+    tool, the hand dilated 2 px not touching it, the tool wholly inside the image and at rest where it
+    will be grasped, i.e. after any bump); in ``wild`` the contact frame is the first overlap of the
+    final approach (a hand passing over the tool earlier does not count).
 """
 
 from egomine.synth.generator import SynthSummary, generate

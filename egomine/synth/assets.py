@@ -202,3 +202,152 @@ def make_object(noun: str, rng: np.random.Generator) -> Sprite:
 
 
 DISTRACTORS = ("plate", "sponge", "container")
+
+
+# ---------------------------------------------------------------- the `wild` preset's assets
+# Sizes vary per sprite, handles are 4-5 sprite px (3.5-5 px in the image at the table's distance),
+# colours are unconstrained (a handle may match the worktop), and cups and mugs have thin loops.
+
+
+def _bar(m: np.ndarray, x0: float, x1: float, yc: float, width: float) -> None:
+    """A horizontal bar ``width`` px wide (sub-pixel edges) from x0 to x1."""
+    q, e = 16.0, (width - 1) / 2  # the fill includes pixels on the edges: edges 1 px closer
+    pts = np.array([[x0, yc - e], [x1, yc - e], [x1, yc + e], [x0, yc + e]]) * q
+    cv2.fillPoly(m, [np.round(pts).astype(np.int32)], 255, cv2.LINE_8, 4)
+
+
+def _loop(m: np.ndarray, c: tuple[int, int], axes: tuple[float, float], width: float) -> None:
+    """An elliptic ring (a cup's handle) of outer half-axes ``axes`` and ``width`` px (sub-pixel)."""
+    q = 16
+    ring = np.zeros_like(m)
+    cq = (c[0] * q, c[1] * q)
+    cv2.ellipse(ring, cq, (int(axes[0] * q), int(axes[1] * q)), 0, 0, 360, 255, -1, cv2.LINE_8, 4)
+    cv2.ellipse(ring, cq, (int((axes[0] - width) * q), int((axes[1] - width) * q)), 0, 0, 360, 0, -1, cv2.LINE_8, 4)
+    m |= ring
+
+
+def make_wild_tool(noun: str, rng: np.random.Generator, mug: bool = False, handle_px: float = 4.0) -> Sprite:
+    """A ``wild`` tool sprite: sizes scaled by 0.8-1.25, handles (and cup loops) ``handle_px`` sprite
+    px wide (rounded), free colours; ``mug`` for a mug-style cup."""
+    k = float(rng.uniform(0.8, 1.25))
+    hw = float(handle_px)  # handle width in sprite px
+    handle = _rand_colour(rng, 10, 245)
+    metal = tuple(int(v) for v in rng.integers(120, 215) + rng.integers(-15, 16, 3))
+    if noun in ("knife", "spoon", "spatula", "fork"):
+        hl = {"knife": 50, "spoon": 62, "spatula": 58, "fork": 56}[noun] * k
+        fl = {"knife": 62, "spoon": 30, "spatula": 44, "fork": 34}[noun] * k
+        fh = {"knife": float(rng.uniform(11, 16)), "spoon": float(rng.uniform(16, 22)),
+              "spatula": float(rng.uniform(26, 36)), "fork": float(rng.uniform(13, 17))}[noun]
+        w, h = int(hl + fl + 8), int(max(fh, hw) + 8)
+        yc = (h - 1) / 2
+        bgr, lab = _canvas(w, h)
+        x_f = 2 + hl  # where the functional part starts
+        _fill(bgr, lab, lambda m: _bar(m, 2, x_f - 1, yc, hw), handle, GRASP)
+        if noun == "knife":
+            blade = np.array([[x_f, yc - fh / 2], [x_f + fl * 0.85, yc - fh / 2], [x_f + fl, yc + 1],
+                              [x_f + fl * 0.8, yc + fh / 2], [x_f, yc + fh / 2]])
+            _fill(bgr, lab, lambda m: cv2.fillPoly(m, [np.round(blade).astype(np.int32)], 255), metal, FUNCTIONAL)
+            cv2.line(bgr, (int(x_f + 2), int(yc + fh / 2 - 1)), (int(x_f + fl * 0.8), int(yc + fh / 2 - 1)),
+                     (235, 235, 235), 1)
+        elif noun == "spoon":
+            c = (int(round(x_f + fl / 2)), int(round(yc)))
+            _fill(bgr, lab, lambda m: cv2.ellipse(m, c, (int(fl / 2), int(fh / 2)), 0, 0, 360, 255, -1),
+                  metal, FUNCTIONAL)
+            cv2.ellipse(bgr, (c[0] + 2, c[1]), (int(fl / 3), int(fh / 4)), 0, 0, 360,
+                        tuple(min(255, v + 35) for v in metal), -1)
+        elif noun == "spatula":
+            head = _rand_colour(rng, 15, 200)
+            _fill(bgr, lab, lambda m: cv2.rectangle(m, (int(x_f), int(yc - fh / 2)), (int(x_f + fl), int(yc + fh / 2)),
+                                                    255, -1), head, FUNCTIONAL)
+            for y in np.linspace(yc - fh / 3, yc + fh / 3, 4):
+                cv2.line(bgr, (int(x_f + 6), int(y)), (int(x_f + fl - 5), int(y)),
+                         tuple(min(255, v + 60) for v in head), 2)
+        else:  # fork: a neck and 4 tines of 2 px with 2-3 px gaps
+            def tines(m: np.ndarray) -> None:
+                cv2.rectangle(m, (int(x_f), int(yc - fh / 2)), (int(x_f + 10 * k), int(yc + fh / 2)), 255, -1)
+                for y in np.linspace(yc - fh / 2, yc + fh / 2 - 2, 4):
+                    cv2.rectangle(m, (int(x_f + 10 * k), int(round(y))), (int(x_f + fl), int(round(y)) + 1), 255, -1)
+            _fill(bgr, lab, tines, metal, FUNCTIONAL)
+        grasp, func = (2 + hl * 0.45, yc), (x_f + fl * (0.55 if noun != "fork" else 0.6), yc)
+    elif noun == "cup":
+        r = float(rng.uniform(18, 26) * (1.1 if mug else 1.0))
+        ring = (float(rng.uniform(7, 10)), float(rng.uniform(9, 12)))  # outer half-sizes of the handle loop
+        loop = hw  # loop thickness (sprite px)
+        w, h = int(2 * r + 2 * ring[0] + 8), int(2 * r + 8)
+        yc = (h - 1) / 2
+        body_c = (int(round(w - r - 4)), int(round(yc)))
+        hc = (int(round(body_c[0] - r - ring[0] + 4)), body_c[1])
+        bgr, lab = _canvas(w, h)
+        body = _rand_colour(rng, 40, 245)
+        _fill(bgr, lab, lambda m: _loop(m, hc, ring, loop), body, GRASP)
+        _fill(bgr, lab, lambda m: cv2.circle(m, body_c, int(r), 255, -1), body, FUNCTIONAL)
+        inside = (40, 50, 70) if mug and rng.random() < 0.5 else tuple(int(c * 0.6) for c in body)
+        cv2.circle(bgr, body_c, int(r) - 4, inside, -1)
+        cv2.circle(bgr, body_c, int(r) - 4, tuple(int(c * 0.8) for c in body), 1)
+        grasp, func = (hc[0] - ring[0] + loop / 2, float(hc[1])), (float(body_c[0]), float(body_c[1]))
+    else:
+        raise ValueError(f"no synthetic tool called {noun!r}; known: {', '.join(TOOL_AFFORDANCE)}")
+    return Sprite(noun, _shade(bgr, rng, 0.06), lab, grasp, func)
+
+
+def _lighting(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
+    """A static light field over a texture: a broad gradient and one soft bright patch (a window)."""
+    x = np.linspace(-1, 1, w, dtype=np.float32)[None, :]
+    y = np.linspace(-1, 1, h, dtype=np.float32)[:, None]
+    a = rng.uniform(0, 2 * np.pi)
+    light = 1.0 + float(rng.uniform(0.1, 0.3)) * (np.cos(a) * x + np.sin(a) * y)
+    cx, cy, s = rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.2, 0.5)
+    light = light + float(rng.uniform(0.1, 0.35)) * np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2 * s * s))
+    return light
+
+
+def wild_table_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
+    """A worktop in one of four styles (wood, tiles, stone, plain laminate), with crumbs, stains and light."""
+    style = int(rng.integers(4))
+    base = np.array(_rand_colour(rng, 50, 215), np.float32)
+    if style == 0:
+        img = table_texture(rng, w, h, float(rng.uniform(0.1, 0.5)))
+    elif style == 1:
+        img = np.zeros((h, w, 3), np.uint8)
+        t = int(rng.integers(16, 40))
+        grout = _rand_colour(rng, 40, 230)
+        img[:] = grout
+        for ty in range(0, h, t):
+            for tx in range(0, w, t):
+                c = np.clip(base + rng.normal(0, 8, 3), 0, 255)
+                cv2.rectangle(img, (tx + 1, ty + 1), (tx + t - 2, ty + t - 2), tuple(int(v) for v in c), -1)
+        img = _shade(img, rng, 0.03)
+    elif style == 2:
+        low = cv2.resize(rng.normal(0, 1, (h // 40 + 2, w // 40 + 2)).astype(np.float32), (w, h))
+        veins = np.abs(np.sin(3 * low + rng.uniform(0, 6)))
+        img = np.clip(base[None, None] * (0.8 + 0.25 * veins[..., None]) + rng.normal(0, 5, (h, w, 1)), 0, 255)
+        img = img.astype(np.uint8)
+    else:
+        img = np.clip(base[None, None] + rng.normal(0, 4, (h, w, 1)), 0, 255).astype(np.uint8)
+    for _ in range(int(rng.integers(40, 160))):  # crumbs
+        c = (int(rng.integers(0, w)), int(rng.integers(0, h)))
+        cv2.circle(img, c, int(rng.integers(1, 3)), _rand_colour(rng, 20, 240), -1)
+    for _ in range(int(rng.integers(0, 4))):  # stains: soft darker blobs
+        m = np.zeros((h, w), np.float32)
+        cv2.ellipse(m, (int(rng.integers(0, w)), int(rng.integers(0, h))),
+                    (int(rng.integers(10, 40)), int(rng.integers(6, 25))), float(rng.uniform(0, 180)), 0, 360, 1.0, -1)
+        m = cv2.GaussianBlur(m, (0, 0), 4)
+        img = (img * (1 - 0.25 * m[..., None])).astype(np.uint8)
+    return np.clip(img * _lighting(rng, w, h)[..., None], 0, 255).astype(np.uint8)
+
+
+def wild_wall_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
+    """Back wall: paint, splashback tiles, and cupboard doors or a bright window, under a light field."""
+    img = wall_texture(rng, w, h)
+    if rng.random() < 0.6:  # cupboard doors with handles
+        col = _rand_colour(rng, 60, 240)
+        dw = int(rng.integers(70, 120))
+        for x0 in range(int(rng.integers(0, 40)), w - 20, dw):
+            cv2.rectangle(img, (x0 + 2, 2), (x0 + dw - 3, int(h * 0.45)), col, -1)
+            cv2.rectangle(img, (x0 + 2, 2), (x0 + dw - 3, int(h * 0.45)), tuple(int(c * 0.7) for c in col), 2)
+            cv2.line(img, (x0 + dw - 14, int(h * 0.3)), (x0 + dw - 14, int(h * 0.42)), (90, 90, 90), 3)
+    else:  # a window: bright, nearly saturated
+        x0 = int(rng.integers(0, w - 150))
+        cv2.rectangle(img, (x0, 5), (x0 + 140, int(h * 0.5)), (245, 248, 250), -1)
+        cv2.line(img, (x0 + 70, 5), (x0 + 70, int(h * 0.5)), (120, 120, 120), 3)
+    return np.clip(img * _lighting(rng, w, h)[..., None], 0, 255).astype(np.uint8)

@@ -54,6 +54,8 @@ class Trajectory:
     amp_r: float
     freqs: np.ndarray  # (6,) Hz
     phases: np.ndarray  # (6,) rad
+    # Sharp head turns: (start s, duration s, pan deg, tilt deg); each turn stays (the head looks elsewhere).
+    jerks: tuple[tuple[float, float, float, float], ...] = ()
 
     @staticmethod
     def sample(rng: np.random.Generator, amp_t: float, amp_r: float) -> Trajectory:
@@ -66,6 +68,13 @@ class Trajectory:
         C = self.C0 + self.amp_t * w[:3]
         R = _rot(2, self.amp_r * w[5]) @ _rot(0, self.amp_r * w[3]) @ _rot(1, self.amp_r * w[4]) @ look_at(
             self.C0, self.target)
+        if self.jerks:
+            pan = tilt = 0.0
+            for t0, dur, dp, dt in self.jerks:
+                x = min(1.0, max(0.0, (t - t0) / dur))
+                s = x * x * (3 - 2 * x)
+                pan, tilt = pan + s * dp, tilt + s * dt
+            R = _rot(1, pan) @ _rot(0, tilt) @ R
         return Pose(R, C)
 
 

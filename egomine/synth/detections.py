@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from egomine.synth.camera import HEIGHT, WIDTH
@@ -26,11 +28,48 @@ def _jitter(box: Box, rng: np.random.Generator, sigma: float) -> Box:
     return (float(x1), float(y1), float(max(x2, x1 + 1)), float(max(y2, y1 + 1)))
 
 
+def _rescale(box: Box, rng: np.random.Generator, rel: float) -> Box:
+    """Box grown or shrunk about its centre by N(0, rel) per axis (a detector's size error)."""
+    cx, cy = box_centre(box)
+    sx, sy = np.clip(1.0 + rng.normal(0.0, rel, 2), 0.6, 1.4)
+    hw, hh = sx * (box[2] - box[0]) / 2, sy * (box[3] - box[1]) / 2
+    return (float(max(0.0, cx - hw)), float(max(0.0, cy - hh)), float(min(WIDTH, cx + hw)),
+            float(min(HEIGHT, cy + hh)))
+
+
+@dataclass(frozen=True)
+class DetectionScript:
+    """Per-interaction detector errors drawn once: frames whose hand is missed, frames whose state is
+    wrong, and the frame the tool is released (the state is NO_CONTACT again from there)."""
+
+    missed: frozenset[int] = frozenset()
+    flipped: frozenset[int] = frozenset()
+    release_frame: int | None = None
+
+
+def detection_script(p: Preset, rng: np.random.Generator, contact: int, release: int | None) -> DetectionScript:
+    """Runs of missed hands just before contact and of wrong states around take and release."""
+    missed: set[int] = set()
+    flipped: set[int] = set()
+    if rng.random() < p.dropout_run:
+        end = contact - int(rng.integers(0, 3))
+        missed.update(range(end - int(rng.integers(2, 5)), end + 1))
+    for event in (contact, release):
+        if event is None:
+            continue
+        if rng.random() < p.state_runs:  # the state changes early ...
+            flipped.update(range(event - int(rng.integers(2, 5)), event))
+        if rng.random() < p.state_runs / 2:  # ... or late
+            flipped.update(range(event, event + int(rng.integers(2, 4))))
+    return DetectionScript(frozenset(missed), frozenset(flipped), release)
+
+
 def frame_detections(t: FrameTruth, contact_frame: int, p: Preset, rng: np.random.Generator,
-                     frame: int) -> FrameDetections:
+                     frame: int, script: DetectionScript | None = None) -> FrameDetections:
     """Detections of one frame: the active right hand (NO_CONTACT before ``contact_frame``, then
-    PORTABLE_OBJECT with its offset towards the tool box), an idle left hand, and object boxes for
-    the tool, the target and the distractors."""
+    PORTABLE_OBJECT with its offset towards the tool box, NO_CONTACT again from the script's release
+    frame), an idle left hand, and object boxes for the tool, the target and the distractors."""
+    script = script or DetectionScript()
     u = rng.random(8)  # dropout, score and flicker draws of this frame
     hands: list[HandDetection] = []
     objects: list[ObjectDetection] = []
@@ -42,10 +81,21 @@ def frame_detections(t: FrameTruth, contact_frame: int, p: Preset, rng: np.rando
         objects.append(ObjectDetection(_jitter(t.target_box, rng, p.det_jitter_px), float(0.7 + 0.25 * u[3])))
     for b in t.distractor_boxes:
         objects.append(ObjectDetection(_jitter(b, rng, p.det_jitter_px), float(rng.uniform(0.55, 0.95))))
-    if t.hand_box is not None and u[4] >= p.hand_dropout:
+    drop = p.hand_dropout
+    if p.contact_dropout > 0 and abs(frame - contact_frame) <= p.dropout_frames:
+        drop += p.contact_dropout
+    drop += p.blur_dropout_per_px * max(0.0, t.blur_px - 2.0)
+    if t.hand_box is not None and u[4] >= drop and frame not in script.missed:
         box = _jitter(t.hand_box, rng, p.det_jitter_px)
-        in_contact = frame >= contact_frame
-        if abs(frame - contact_frame) <= p.flicker_frames and u[5] < p.state_flicker:
+        if p.box_scale_jitter > 0:
+            box = _rescale(box, rng, p.box_scale_jitter)
+        release = script.release_frame
+        in_contact = frame >= contact_frame and (release is None or frame < release)
+        near = abs(frame - contact_frame) if release is None else min(abs(frame - contact_frame),
+                                                                     abs(frame - release))
+        if near <= p.flicker_frames and u[5] < p.state_flicker:
+            in_contact = not in_contact
+        if frame in script.flipped:
             in_contact = not in_contact
         if in_contact:
             target = box_centre(tool_det.box) if tool_det is not None else box_centre(t.tool_box or box)

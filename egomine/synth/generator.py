@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +23,7 @@ from egomine.io.frames import write_video_mp4
 from egomine.io.hoa import encode_frame, write_hoa_pickle
 from egomine.synth.assets import TOOL_AFFORDANCE
 from egomine.synth.camera import HEIGHT, WIDTH
-from egomine.synth.detections import frame_detections
+from egomine.synth.detections import detection_script, frame_detections
 from egomine.synth.presets import Preset, get_preset
 from egomine.synth.scene import TOOL_USE, FrameTruth, Segment, sample_segment
 from egomine.synth.truth import GT_DIR, InteractionTruth
@@ -62,6 +63,22 @@ NOUN_CLASSES = [
     (33, "bread", ["bread", "loaf", "baguette", "bread:slice"], "baked goods and grains"),
     (34, "food", ["food", "leftover", "food:left"], "prepared food"),
 ]
+# ``epic_narrations`` adds the classes of its unrelated actions (EPIC-100 ids as far as known).
+EXTRA_VERB_CLASSES = [
+    (2, "wash", ["wash", "rinse", "clean"], "clean"),
+    (4, "close", ["close", "close-off", "shut"], "block"),
+]
+EXTRA_NOUN_CLASSES = [
+    (0, "tap", ["tap", "tap:water", "faucet"], "fixtures"),
+    (3, "cupboard", ["cupboard", "cabinet"], "furniture"),
+    (8, "drawer", ["drawer"], "furniture"),
+    (11, "hand", ["hand", "hand:left", "hand:right"], "human"),
+    (12, "fridge", ["fridge", "refrigerator"], "appliances"),
+]
+NOUN_IDS.update({"tap": 0, "cupboard": 3, "drawer": 8, "hand": 11, "fridge": 12, "mug": 13})
+# Narrations between a take and its use, as real annotators write them (verb, verb class, noun).
+OTHER_ACTIONS = [("open", 3, "fridge"), ("close", 4, "fridge"), ("open", 3, "drawer"), ("close", 4, "drawer"),
+                 ("open", 3, "cupboard"), ("wash", 2, "hand"), ("close", 4, "tap")]
 
 
 @dataclass
@@ -107,7 +124,7 @@ def _segment_truth(seg: Segment, frames: list[int], truths: list[FrameTruth], F:
     if c is None:
         raise RuntimeError("synthetic hand never touched its tool (generator bug)")
     pre = [f for f in range(c - window, c) if f in by_frame
-           and by_frame[f].tool_fully_visible and by_frame[f].hand_clear]
+           and by_frame[f].tool_fully_visible and by_frame[f].hand_clear and by_frame[f].settled]
     if not seg.with_tool_use:
         return c, pre, None, []
     lifted = {f for f, tau in zip(frames, taus, strict=True) if tau > seg.t_lift}
@@ -165,8 +182,11 @@ def generate(out_root: Path, *, preset: str | Preset = "easy", seed: int = 0, n_
         summary.num_frames[vid] = last
     narrations.sort(key=lambda r: r.narration_id)  # EPIC files sort rows by the id string
     write_narrations_csv(root / "EPIC_100_train.csv", narrations)
-    write_classes_csv(root / "EPIC_100_verb_classes.csv", VERB_CLASSES)
-    write_classes_csv(root / "EPIC_100_noun_classes.csv", NOUN_CLASSES)
+    extra = p.epic_narrations
+    write_classes_csv(root / "EPIC_100_verb_classes.csv",
+                      sorted(VERB_CLASSES + EXTRA_VERB_CLASSES) if extra else VERB_CLASSES)
+    write_classes_csv(root / "EPIC_100_noun_classes.csv",
+                      sorted(NOUN_CLASSES + EXTRA_NOUN_CLASSES) if extra else NOUN_CLASSES)
     write_video_info_csv(root / "EPIC_100_video_info.csv", infos)
     write_frame_counts_csv(root / "EPIC_100_frame_counts.csv", summary.num_frames)
     return summary
@@ -194,29 +214,99 @@ def _interaction(root: Path, p: Preset, scene_rng: np.random.Generator, det_rng:
         if write_frames:
             (frame_dir / f"frame_{f:010d}.jpg").write_bytes(jpegs[-1])
     c, pre, c2, pre2 = _segment_truth(seg, frames, truths, F, taus)
-    records = [encode_frame(vid, f, frame_detections(t, c, p, det_rng, f), WIDTH, HEIGHT)
+    w = seg.wild
+    release = None
+    if w is not None and w.t_release is not None and c2 is not None:
+        release = next(f for f, tau in zip(frames, taus, strict=True) if tau > w.t_release)
+    script = (detection_script(p, det_rng, c, release) if p.dropout_run > 0 or p.state_runs > 0
+              or release is not None else None)
+    records = [encode_frame(vid, f, frame_detections(t, c, p, det_rng, f, script), WIDTH, HEIGHT)
                for f, t in zip(frames, truths, strict=True)]
 
-    # Narrations start a few frames before contact, as EPIC start times do.
     take_id = f"{vid}_{nidx}"
     verb = TAKE_VERBS[int(det_rng.integers(len(TAKE_VERBS)))]
-    lead = int(det_rng.integers(3, 9))
-    rows = [_narration(take_id, vid, pid, (c - lead) / F, (first - 1) / F + seg.t_lift + 0.4,
-                       f"{verb.replace('-', ' ')} {tool}", verb, 0, [tool])]
-    use_id = None
-    if c2 is not None:
-        use_verb, vclass, tnoun, _, _ = TOOL_USE[tool]
-        use_id = f"{vid}_{nidx + 1}"
-        link = "from" if tool == "cup" else "with"
-        rows.append(_narration(use_id, vid, pid, (c2 - int(det_rng.integers(2, 7))) / F, frames[-1] / F,
-                               f"{use_verb} {tnoun} {link} {tool}", use_verb, vclass, [tnoun, tool]))
+    noun = "mug" if seg.mug else tool
+    if p.epic_narrations:
+        rows, use_id = _epic_rows(seg, det_rng, vid, pid, nidx, F, first, frames, c, c2, release, verb, noun)
+    else:
+        # Narrations start a few frames before contact, as EPIC start times do.
+        lead = int(det_rng.integers(3, 9))
+        rows = [_narration(take_id, vid, pid, (c - lead) / F, (first - 1) / F + seg.t_lift + 0.4,
+                           f"{verb.replace('-', ' ')} {tool}", verb, 0, [tool])]
+        use_id = None
+        if c2 is not None:
+            use_verb, vclass, tnoun, _, _ = TOOL_USE[tool]
+            use_id = f"{vid}_{nidx + 1}"
+            link = "from" if tool == "cup" else "with"
+            rows.append(_narration(use_id, vid, pid, (c2 - int(det_rng.integers(2, 7))) / F, frames[-1] / F,
+                                   f"{use_verb} {tnoun} {link} {tool}", use_verb, vclass, [tnoun, tool]))
     _write_truth(root, seg, frames, truths, InteractionTruth(
         take_narration_id=take_id, tooluse_narration_id=use_id, video_id=vid, participant_id=pid,
         tool=tool, functional_affordance=TOOL_AFFORDANCE[tool], contact_frame=c,
         precontact_frames=pre, precontact_window=round(PRECONTACT_WINDOW_S * F),
         first_frame=frames[0], last_frame=frames[-1], use_contact_frame=c2,
         use_precontact_frames=pre2), taus)
+    _write_window(root, take_id, seg, frames, truths, taus, c, release)
     return rows, records, jpegs
+
+
+def _epic_rows(seg: Segment, rng: np.random.Generator, vid: str, pid: str, nidx: int, F: int, first: int,
+               frames: list[int], c: int, c2: int | None, release: int | None, verb: str, noun: str
+               ) -> tuple[list[Narration], str | None]:
+    """EPIC-style narrations: ``take mug``; ``cut onion`` (the tool unnamed); maybe an unrelated
+    action between them; ``put down knife`` after the use. Start times are rough (-0.1..0.6 s
+    before the event), as annotators' are."""
+    t0 = (first - 1) / F
+    rows = [_narration(f"{vid}_{nidx}", vid, pid, (c - 1) / F - rng.uniform(-0.1, 0.6), t0 + seg.t_lift + 0.4,
+                       f"{verb.replace('-', ' ')} {noun}", verb, 0, [noun])]
+    if c2 is None:
+        return rows, None
+    use_start = (c2 - 1) / F - rng.uniform(0.0, 0.25)
+    if rng.random() < 0.5:
+        v, vc, n = OTHER_ACTIONS[int(rng.integers(len(OTHER_ACTIONS)))]
+        a = rng.uniform(t0 + seg.t_lift, use_start - 0.3)
+        rows.append(_narration(f"{vid}_{nidx + len(rows)}", vid, pid, a, a + rng.uniform(0.3, 0.8),
+                               f"{v} {n}", v, vc, [n]))
+    use_id = f"{vid}_{nidx + len(rows)}"
+    stop = (release - 1) / F if release is not None else frames[-1] / F
+    rows.append(_narration(use_id, vid, pid, use_start, stop, f"{seg.use_verb} {seg.target_noun}", seg.use_verb,
+                           TOOL_USE_CLASS[seg.use_verb], [seg.target_noun]))
+    if release is not None:
+        r = (release - 1) / F
+        rows.append(_narration(f"{vid}_{nidx + len(rows)}", vid, pid, r - rng.uniform(0.1, 0.4), r + 0.3,
+                               f"put down {noun}", "put-down", 1, [noun]))
+    return rows, use_id
+
+
+TOOL_USE_CLASS = {"cut": 7, "slice": 7, "scoop": 16, "stir": 10, "mix": 10, "pour": 9}
+
+
+def _write_window(root: Path, take_id: str, seg: Segment, frames: list[int], truths: list[FrameTruth],
+                  taus: list[float], contact: int, release: int | None) -> None:
+    """The take window's truth: the whole tool's label map at every frame from the segment start
+    (``wild``: at least 1.5 s before contact) to the lift, which of those frames are clean views, and
+    the fingers' pixels over each part once the hand holds the tool."""
+    out = root / GT_DIR / take_id
+    out.mkdir(parents=True, exist_ok=True)
+    kept, clean, arm, blur = [], [], [], {}
+    for f, t, tau in zip(frames, truths, taus, strict=True):
+        if tau > seg.t_lift:
+            break
+        kept.append(f)
+        (out / f"full_{f:010d}.png").write_bytes(_png(t.tool_full))
+        if t.tool_fully_visible and t.hand_clear and t.settled:
+            clean.append(f)
+        if t.arm_over_tool:
+            arm.append(f)
+        blur[str(f)] = round(t.blur_px, 3)
+    by_frame = dict(zip(frames, truths, strict=True))
+    held = next((f for f, tau in zip(frames, taus, strict=True) if tau >= seg.t_grasp), contact)
+    w = seg.wild
+    doc = {"frames": kept, "clean": clean, "arm_over_tool": arm, "blur_px": blur,
+           "fingers_on_grasp": list(by_frame[held].fingers_on), "release_frame": release,
+           "reach_over": bool(w is not None and w.reach_over), "bumped": bool(w is not None and w.bump is not None),
+           "noun": "mug" if seg.mug else seg.tool}
+    (out / "window.json").write_text(json.dumps(doc, sort_keys=True) + "\n")
 
 
 def _clear_previous(root: Path) -> None:

@@ -42,6 +42,31 @@ class Preset:
     second_hand: bool = False
     # Test aid: paint a saturated red dot on the table texture (at a known table point).
     table_marker: bool = False
+    # --- Real-footage detector and scene effects (all off unless set; ``wild`` sets them). ---
+    # Extra hand-dropout probability within ``dropout_frames`` of contact, and per px of motion blur
+    # above 2 px (real HOA detectors lose hands in blurred frames); probability of a forced run of
+    # 2-4 missed hand frames just before contact.
+    contact_dropout: float = 0.0
+    dropout_frames: int = 8
+    blur_dropout_per_px: float = 0.0
+    dropout_run: float = 0.0
+    # Probability of a run of 2-4 frames with the wrong contact state just before / after the
+    # take and the release (on top of ``state_flicker``); relative Gaussian jitter of box size.
+    state_runs: float = 0.0
+    box_scale_jitter: float = 0.0
+    # Hand script: probability that the hand first reaches over the tool (forearm over it, the hand
+    # box clear of it) and waits beside it before the grasp; probability that that reach bumps the
+    # tool (moves 1-2.5 cm and turns 4-12 degrees); whether a used tool is put down again.
+    reach_over: float = 0.0
+    bump: float = 0.0
+    put_down: bool = False
+    # Sharp head turns per second (1.5-3 degrees in about 0.1 s, mostly turned back: strong motion blur).
+    head_jerks: float = 0.0
+    # Appearance: varied table / wall styles, colour casts, lighting gradients, tool sizes, thin
+    # (3-5 px) handles, mugs and cups taken by the handle, hand shadows; narrations in EPIC's own
+    # style (the use names its target only, a put-down after it, unrelated actions in between).
+    varied_scenes: bool = False
+    epic_narrations: bool = False
 
     def with_(self, **changes) -> Preset:
         """A copy with some knobs changed (unknown names raise TypeError)."""
@@ -61,6 +86,16 @@ PRESETS: dict[str, Preset] = {
         blur_per_px=3.0, blur_min_px=1.5, light_drift=0.12, jpeg_quality=75, distractors=5, table_speckle=0.2,
         cam_translation_m=0.06, cam_rotation_deg=6.0, parallax=2.0, slide_speed_mps=0.12,
         target_slide_mps=0.04, arm_scale=1.6, second_hand=True),
+    # As harsh as real footage: the detector misses, flips and jitters; the forearm lies over the
+    # tool while the hand box is clear; tools get bumped; blur, head jerks, varied kitchens.
+    "wild": Preset(
+        name="wild", det_jitter_px=5.0, hand_dropout=0.06, object_dropout=0.1, state_flicker=0.2,
+        blur_per_px=3.0, blur_min_px=1.5, light_drift=0.15, jpeg_quality=70, distractors=5,
+        table_speckle=0.3, cam_translation_m=0.05, cam_rotation_deg=4.0, parallax=2.0,
+        slide_speed_mps=0.12, target_slide_mps=0.03, arm_scale=1.7, second_hand=True,
+        contact_dropout=0.3, blur_dropout_per_px=0.08, dropout_run=0.5, state_runs=0.6,
+        box_scale_jitter=0.06, reach_over=0.7, bump=0.7, put_down=True, head_jerks=0.4,
+        varied_scenes=True, epic_narrations=True),
 }
 
 

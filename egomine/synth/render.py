@@ -74,7 +74,14 @@ class HandPose:
 
 def hand_masks(h: HandPose) -> tuple[np.ndarray, np.ndarray]:
     """(hand, arm) uint8 masks of a hand: palm + fingers + thumb, and forearm from the border to the wrist."""
+    hand, _, arm = hand_parts(h)
+    return hand, arm
+
+
+def hand_parts(h: HandPose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(hand, fingers, arm) uint8 masks: the hand as in ``hand_masks``, its four fingers alone, the forearm."""
     hand = np.zeros((HEIGHT, WIDTH), np.uint8)
+    fingers = np.zeros_like(hand)
     arm = np.zeros_like(hand)
     p, d, s = np.array(h.palm), np.array(h.direction), h.scale
     n = np.array([-d[1], d[0]])  # across the palm
@@ -88,7 +95,8 @@ def hand_masks(h: HandPose) -> tuple[np.ndarray, np.ndarray]:
     for k, off in enumerate((-0.6, -0.2, 0.2, 0.6)):
         base = p + 0.7 * s * d + off * s * n
         length = s * (1.0 if k in (1, 2) else 0.8)
-        cv2.line(hand, pt(base), pt(base + length * d), 255, max(2, int(0.32 * s)), cv2.LINE_8, 4)
+        cv2.line(fingers, pt(base), pt(base + length * d), 255, max(2, int(0.32 * s)), cv2.LINE_8, 4)
+    hand |= fingers
     n_t = n * h.thumb
     thumb = p + 0.1 * s * d + 0.75 * s * n_t
     cv2.line(hand, pt(thumb), pt(thumb + 0.7 * s * (d + n_t) / np.sqrt(2)), 255, max(2, int(0.34 * s)),
@@ -96,7 +104,23 @@ def hand_masks(h: HandPose) -> tuple[np.ndarray, np.ndarray]:
     wrist = p - 0.8 * s * d
     cv2.line(arm, pt(np.array(h.entry)), pt(wrist), 255, max(3, int(1.3 * s * h.arm_scale)), cv2.LINE_8, 4)
     arm[hand > 0] = 0
-    return hand, arm
+    return hand, fingers, arm
+
+
+def cast_shadow(canvas: np.ndarray, mask: np.ndarray, offset: tuple[int, int], strength: float) -> None:
+    """Darken ``canvas`` under ``mask`` shifted by ``offset`` px and softened (a hand's shadow), in place."""
+    M = np.float32([[1, 0, offset[0]], [0, 1, offset[1]]])
+    m = cv2.warpAffine(mask, M, SIZE).astype(np.float32) / 255.0
+    m = cv2.GaussianBlur(m, (0, 0), 5.0)
+    canvas *= (1.0 - strength * m)[..., None]
+
+
+def vignette(canvas: np.ndarray, strength: float, cast: tuple[float, float, float]) -> None:
+    """Lens vignetting (darker corners) and a colour cast (white balance), in place."""
+    x = np.linspace(-1, 1, WIDTH, dtype=np.float32)[None, :]
+    y = np.linspace(-1, 1, HEIGHT, dtype=np.float32)[:, None]
+    v = 1.0 - strength * (x * x + y * y) / 2
+    canvas *= v[..., None] * np.asarray(cast, np.float32)
 
 
 def paint_skin(canvas: np.ndarray, mask: np.ndarray, skin: tuple[int, int, int]) -> None:

@@ -7,7 +7,7 @@ the target and the tool use (touch at ``t_touch``) or the tool carried out of vi
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -15,17 +15,31 @@ import numpy as np
 from egomine.synth.assets import (
     DISTRACTORS,
     FUNCTIONAL,
+    GRASP,
     SPRITE_M_PER_PX,
     Sprite,
     board_texture,
     make_object,
     make_tool,
+    make_wild_tool,
     table_texture,
     wall_texture,
+    wild_table_texture,
+    wild_wall_texture,
 )
 from egomine.synth.camera import HEIGHT, WIDTH, Plane, Pose, Trajectory, horizontal_plane
 from egomine.synth.presets import Preset
-from egomine.synth.render import HandPose, Layer, composite, finish, hand_masks, paint_skin, warp_label
+from egomine.synth.render import (
+    HandPose,
+    Layer,
+    cast_shadow,
+    composite,
+    finish,
+    hand_parts,
+    paint_skin,
+    vignette,
+    warp_label,
+)
 from egomine.types import Box
 
 TABLE_M_PER_PX = 0.002
@@ -40,6 +54,15 @@ TOOL_USE = {
     "spatula": ("mix", 10, "onion", 16, False),
     "fork": ("mix", 10, "meat", 28, False),
     "cup": ("pour", 9, "water", 27, False),
+}
+# ``epic_narrations``: tool -> uses as (verb, verb class, target noun, on the board?); the narration
+# names the target only ("cut onion"), as EPIC's do.
+WILD_USES = {
+    "knife": [("cut", 7, "onion", True), ("cut", 7, "bread", True), ("slice", 7, "bread", True)],
+    "spoon": [("scoop", 16, "food", False), ("stir", 10, "food", False)],
+    "spatula": [("mix", 10, "onion", False), ("stir", 10, "meat", False)],
+    "fork": [("mix", 10, "meat", False)],
+    "cup": [("pour", 9, "water", False)],
 }
 
 
@@ -77,6 +100,33 @@ class FrameTruth:
     func_visible: bool  # whole functional part inside the image and uncovered
     func_on_target: bool  # visible functional part overlaps the target mask
     tool_label: np.ndarray = field(repr=False)  # visible tool labels (0/1/2), full frame
+    tool_full: np.ndarray | None = field(default=None, repr=False)  # whole tool's labels, hidden parts too
+    settled: bool = True  # the tool rests where it will be grasped (after any bump, before the lift)
+    arm_over_tool: bool = False  # a forearm (never inside a hand box) covers tool pixels
+    blur_px: float = 0.0  # length of this frame's motion blur
+    fingers_on: tuple[int, int] = (0, 0)  # finger pixels over the (graspable, functional) part
+
+
+@dataclass
+class WildScript:
+    """The ``wild`` preset's extra script of one segment (times in seconds of segment time)."""
+
+    reach_over: bool  # the hand first reaches beyond the tool, its forearm over it
+    t_over_in: float
+    t_over_out: float
+    t_wait: float  # the hand waits beside the tool from here ...
+    t_approach: float  # ... to here, then closes on the grasp
+    bump: tuple[np.ndarray, float] | None  # tool moved (world m) and turned (rad) while the arm is over it
+    t_bump: tuple[float, float]
+    t_use_end: float | None  # put-down: carried to ``place`` by t_place, released at t_release
+    t_place: float | None
+    t_release: float | None
+    place: np.ndarray | None
+    place_yaw: float
+    shadow: tuple[int, int]
+    shadow_strength: float
+    vignette: float
+    cast: tuple[float, float, float]
 
 
 @dataclass
@@ -107,6 +157,10 @@ class Segment:
     t_carry: float
     t_touch: float
     t_end: float
+    wild: WildScript | None = None
+    use_verb: str | None = None  # ``epic_narrations``: the use's verb and target noun (else TOOL_USE's)
+    target_noun: str | None = None
+    mug: bool = False
 
     # ------------------------------------------------------------ scripted motion
     def plane(self, name: str) -> Plane:
@@ -127,11 +181,31 @@ class Segment:
         """Sprite centre that puts the functional point at ``func_world``."""
         return func_world - (self._point(np.zeros(3), yaw, self.tool_sprite.func_px))
 
+    def rest_pose(self, tau: float) -> tuple[np.ndarray, float]:
+        """Where the tool rests before the lift at tau (moved by a bump in ``wild``)."""
+        w = self.wild
+        if w is None or w.bump is None or tau <= w.t_bump[0]:
+            return self.tool_rest, self.tool_yaw
+        s = smoothstep((tau - w.t_bump[0]) / (w.t_bump[1] - w.t_bump[0]))
+        return self.tool_rest + s * w.bump[0], self.tool_yaw + s * w.bump[1]
+
+    def settled(self, tau: float) -> bool:
+        w = self.wild
+        return tau <= self.t_lift and (w is None or w.bump is None or tau >= w.t_bump[1])
+
     def tool_pose(self, tau: float) -> tuple[np.ndarray, float]:
-        """Tool sprite centre (world) and yaw at tau: resting, lifted, carried, used."""
-        rest, yaw = self.tool_rest, self.tool_yaw
+        """Tool sprite centre (world) and yaw at tau: resting, lifted, carried, used (and put down)."""
+        rest, yaw = self.rest_pose(tau)
         if tau <= self.t_lift:
             return rest, yaw
+        w = self.wild
+        if w is not None and w.t_use_end is not None and tau > w.t_use_end and self.with_tool_use:
+            c0, y0 = self._held_pose(w.t_use_end, rest, yaw)
+            s = smoothstep((tau - w.t_use_end) / (w.t_place - w.t_use_end))
+            return c0 + s * (w.place - c0), y0 + s * (w.place_yaw - y0)
+        return self._held_pose(tau, rest, yaw)
+
+    def _held_pose(self, tau: float, rest: np.ndarray, yaw: float) -> tuple[np.ndarray, float]:
         if not self.with_tool_use:  # carried up and towards the wearer, out of view
             s = smoothstep((tau - self.t_lift) / (self.t_end - self.t_lift))
             return rest + s * np.array([0.05, -0.35, 0.25]), yaw
@@ -156,6 +230,8 @@ class Segment:
         """The active hand: off-screen before t_enter, approaching the grasp point, then holding it."""
         if tau < self.t_enter:
             return None
+        if self.wild is not None:
+            return self._wild_hand(tau, pose)
         centre, yaw = self.tool_pose(tau)
         g_px, f_px = self.tool_sprite.grasp_px, self.tool_sprite.func_px
         grasp, func = pose.project(np.stack([self._point(centre, yaw, g_px), self._point(centre, yaw, f_px)]))
@@ -171,6 +247,61 @@ class Segment:
         thumb = 1.0 if float(np.dot([-d[1], d[0]], axis)) < 0 else -1.0
         palm = reach - self.hand_scale * (0.35 * d + 0.3 * s * axis)
         return HandPose(tuple(palm), tuple(d), self.hand_scale, tuple(self.entry), self.preset.arm_scale, thumb)
+
+    def _grasp_hand(self, tau: float, pose: Pose) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+        """Palm centre, direction and thumb side of the hand holding the tool at tau, and the image
+        axis grasp -> functional point. Cups and mugs are held by the handle: fingers across the loop,
+        the palm towards the body."""
+        centre, yaw = self.tool_pose(tau)
+        grasp, func = pose.project(np.stack([self._point(centre, yaw, self.tool_sprite.grasp_px),
+                                             self._point(centre, yaw, self.tool_sprite.func_px)]))
+        axis = (func - grasp) / (np.linalg.norm(func - grasp) + 1e-9)
+        d = np.array([axis[1], -axis[0]]) if axis[0] > 0 else np.array([-axis[1], axis[0]])
+        s = self.hand_scale
+        if self.tool == "cup":
+            palm = grasp - 1.1 * s * d - 0.15 * s * axis
+        else:
+            palm = grasp - s * (0.35 * d + 0.3 * axis)
+        thumb = 1.0 if float(np.dot([-d[1], d[0]], axis)) < 0 else -1.0
+        return palm, d, thumb, grasp
+
+    def _tool_corners(self, tau: float, pose: Pose) -> np.ndarray:
+        """Image corners (4, 2) of the tool's sprite box at tau."""
+        centre, yaw = self.tool_pose(tau)
+        w, h = self.tool_sprite.size
+        return pose.project(np.stack([self._point(centre, yaw, (x, y)) for x, y in
+                                      ((0, 0), (w - 1, 0), (w - 1, h - 1), (0, h - 1))]))
+
+    def _wild_hand(self, tau: float, pose: Pose) -> HandPose:
+        """``wild`` hand: enters, maybe reaches over the tool, waits beside it, grasps, maybe releases."""
+        w, s = self.wild, self.hand_scale
+        mk = lambda palm, d: HandPose(tuple(palm), tuple(d / (np.linalg.norm(d) + 1e-9)), s,  # noqa: E731
+                                      tuple(self.entry), self.preset.arm_scale, thumb)
+        g_palm, g_d, thumb, grasp = self._grasp_hand(tau, pose)
+        start = self.entry + np.array([0.0, 3.0 * s])
+        if tau >= self.t_grasp:
+            if w.t_release is None or tau <= w.t_release:
+                return mk(g_palm, g_d)
+            k = smoothstep((tau - w.t_release) / 0.45)
+            return mk(g_palm + k * (start - g_palm), g_d + k * (np.array([0.0, -1.0]) - g_d))
+        corners = self._tool_corners(tau, pose)
+        keys = [(self.t_enter, start, corners.mean(0) - self.entry)]
+        if w.reach_over:
+            u = corners.mean(0) - self.entry
+            u = u / (np.linalg.norm(u) + 1e-9)
+            far = float(((corners - self.entry) @ u).max())
+            over = self.entry + (far + 3.0 * s) * u
+            keys += [(w.t_over_in, over, u), (w.t_over_out, over, u)]
+        wait = np.array([grasp[0] + 0.3 * (self.entry[0] - grasp[0]), corners[:, 1].max() + 2.5 * s])
+        d_wait = grasp - wait
+        wob = 3.0 * np.array([np.sin(7.0 * tau), np.cos(5.0 * tau)])
+        keys += [(w.t_wait, wait, d_wait), (w.t_approach, wait + wob, d_wait), (self.t_grasp, g_palm, g_d)]
+        for (t0, p0, d0), (t1, p1, d1) in zip(keys, keys[1:], strict=False):
+            if tau <= t1:
+                k = smoothstep((tau - t0) / max(t1 - t0, 1e-6))
+                n0, n1 = d0 / (np.linalg.norm(d0) + 1e-9), d1 / (np.linalg.norm(d1) + 1e-9)
+                return mk(p0 + k * (p1 - p0), n0 + k * (n1 - n0))
+        return mk(g_palm, g_d)
 
     def second_hand_pose(self, tau: float) -> HandPose | None:
         if not self.preset.second_hand:
@@ -206,22 +337,29 @@ class Segment:
         tool_label = warp_label(self.tool_sprite.label, H_tool)
 
         occluder = np.zeros((HEIGHT, WIDTH), np.uint8)
+        arms = np.zeros_like(occluder)
         hand_box = second_box = None
-        hand = np.zeros_like(occluder)
+        hand = fingers = np.zeros_like(occluder)
         for k, hp in enumerate((self.second_hand_pose(tau), self.hand_pose(tau, pose))):
             if hp is None:
                 continue
-            hmask, amask = hand_masks(hp)
+            hmask, fmask, amask = hand_parts(hp)
+            if self.wild is not None:
+                cast_shadow(canvas, hmask | amask, self.wild.shadow, self.wild.shadow_strength)
             paint_skin(canvas, amask, tuple(int(c * 0.92) for c in self.skin))
             paint_skin(canvas, hmask, self.skin)
             occluder |= hmask | amask
+            arms |= amask
             b = box_of(hmask) if cv2.countNonZero(hmask) >= 30 else None
             if k == 0:
                 second_box = b
             else:
-                hand, hand_box = hmask, b
+                hand, hand_box, fingers = hmask, b, fmask
         gain = 1.0 + self.preset.light_drift * np.sin(2 * np.pi * 0.3 * tau + self.light_phase)
-        img = finish(canvas, gain, self._blur(tau, frame_dt))
+        if self.wild is not None:
+            vignette(canvas, self.wild.vignette, self.wild.cast)
+        blur = self._blur(tau, frame_dt)
+        img = finish(canvas, gain, blur)
 
         tool = tool_label > 0
         func = tool_label == FUNCTIONAL
@@ -234,12 +372,15 @@ class Segment:
             hand_box=hand_box, second_hand_box=second_box, tool_box=box_of(tool),
             target_box=box_of(target_mask) if target_mask is not None else None,
             distractor_boxes=d_boxes,
-            touching=bool((tool & (hand > 0)).any()),
+            touching=bool((tool & (hand > 0)).any()) and (self.wild is None or tau >= self.wild.t_approach),
             tool_fully_visible=inside and not (tool & covered).any(),
             hand_clear=not (tool & (cv2.dilate(hand, np.ones((5, 5), np.uint8)) > 0)).any(),
             func_visible=func_inside and func.any() and not (func & covered).any(),
             func_on_target=target_mask is not None and bool((visible_label == FUNCTIONAL)[target_mask].any()),
-            tool_label=visible_label)
+            tool_label=visible_label, tool_full=tool_label, settled=self.settled(tau),
+            arm_over_tool=bool((tool & (arms > 0)).any()), blur_px=float(np.hypot(*blur)),
+            fingers_on=(int(((tool_label == GRASP) & (fingers > 0)).sum()),
+                        int(((tool_label == FUNCTIONAL) & (fingers > 0)).sum())))
         return img, truth
 
     def _inside(self, H: np.ndarray, label: int | None = None) -> bool:
@@ -271,14 +412,23 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
     far = WALL_Y if par > 0 else 1.7
     tw, th = int(2.0 / TABLE_M_PER_PX), int((far + 0.3) / TABLE_M_PER_PX)
     table = horizontal_plane("table", -1.0, far, 0.0, TABLE_M_PER_PX)
-    table_tex = table_texture(rng, tw, th, preset.table_speckle)
+    varied = preset.varied_scenes
+    table_tex = wild_table_texture(rng, tw, th) if varied else table_texture(rng, tw, th, preset.table_speckle)
     yaw = float(np.radians(rng.uniform(60, 150)))
-    tool_sprite = make_tool(tool, rng)
-    tool_rest = np.array([rng.uniform(-0.08, 0.06), rng.uniform(0.11, 0.19), 0.0])
+    mug = varied and tool == "cup" and bool(rng.random() < 0.5)
+    if varied:  # handles 3.5-4.5 px wide in the image: sized from the image scale across the tool
+        tool_rest = np.array([rng.uniform(-0.08, 0.06), rng.uniform(0.11, 0.19), 0.0])
+        pose0 = traj.pose(0.0)
+        across = np.array([-np.sin(yaw), np.cos(yaw), 0.0]) * SPRITE_M_PER_PX
+        px = float(np.linalg.norm(np.diff(pose0.project(np.stack([tool_rest, tool_rest + across])), axis=0)))
+        tool_sprite = make_wild_tool(tool, rng, mug, float(rng.uniform(3.5, 4.5)) / px)
+    else:
+        tool_sprite = make_tool(tool, rng)
+        tool_rest = np.array([rng.uniform(-0.08, 0.06), rng.uniform(0.11, 0.19), 0.0])
     planes: list[tuple[Plane, np.ndarray]] = []  # (plane, texture); alphas added at the end
     if par > 0:
         wall = Plane("wall", np.array([-1.0, WALL_Y, 0.8]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.004)
-        planes.append((wall, wall_texture(rng, 500, 200)))
+        planes.append((wall, (wild_wall_texture if varied else wall_texture)(rng, 500, 200)))
     planes.append((table, table_tex))
     # Raised chopping board (height scales with the parallax knob), to the left or right of the tool.
     side = -1.0 if tool_rest[0] > -0.03 else 1.0
@@ -291,6 +441,8 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
     planes.append((tray, table_texture(rng, 120, 80, 2.0)))
 
     verb, _, tnoun, _, on_board = TOOL_USE[tool]
+    if preset.epic_narrations:
+        verb, _, tnoun, on_board = WILD_USES[tool][int(rng.integers(len(WILD_USES[tool])))]
     target_sprite = target_centre = None
     target_slide = np.zeros(3)
     if with_tool_use:
@@ -327,6 +479,14 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
     t_touch = t_carry + 0.45 if with_tool_use else t_lift
     t_end = t_touch + 0.6 if with_tool_use else t_lift + 0.7
     skin = (int(rng.integers(90, 140)), int(rng.integers(130, 170)), int(rng.integers(180, 225)))
+    wild = None
+    if preset.reach_over > 0 or preset.put_down or preset.head_jerks > 0 or varied:
+        wild, t_enter, t_grasp, t_lift, t_carry, t_touch, t_end = _wild_script(rng, preset, with_tool_use)
+        traj = _with_jerks(rng, traj, preset.head_jerks, t_end)
+        if varied:  # darker or lighter skin (BGR, red above green above blue)
+            r = rng.uniform(110, 235)
+            g = r * rng.uniform(0.62, 0.82)
+            skin = (int(g * rng.uniform(0.7, 0.9)), int(g), int(r))
     return Segment(
         preset=preset, tool=tool, with_tool_use=with_tool_use, traj=traj,
         planes=[(pl, tex, np.ones(tex.shape[:2], np.float32)) for pl, tex in planes],
@@ -336,4 +496,54 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
         second_entry=np.array([rng.uniform(0.0, 0.2) * WIDTH, HEIGHT + 30.0]),
         second_hover=np.array([rng.uniform(0.15, 0.35) * WIDTH, rng.uniform(0.6, 0.8) * HEIGHT]),
         light_phase=float(rng.uniform(0, 2 * np.pi)), t_enter=t_enter, t_grasp=t_grasp, t_lift=t_lift,
-        t_carry=t_carry, t_touch=t_touch, t_end=t_end)
+        t_carry=t_carry, t_touch=t_touch, t_end=t_end, wild=wild,
+        use_verb=verb if preset.epic_narrations else None, target_noun=tnoun if preset.epic_narrations else None,
+        mug=mug)
+
+
+def _wild_script(rng: np.random.Generator, preset: Preset, with_tool_use: bool
+                 ) -> tuple[WildScript, float, float, float, float, float, float]:
+    """The ``wild`` hand script and timing: enter, maybe reach over (and bump), wait, grasp, use, put down."""
+    t_enter = GAP_S + rng.uniform(0.3, 0.6)
+    reach = bool(rng.random() < preset.reach_over)
+    t_over_in = t_enter + rng.uniform(0.4, 0.55)
+    t_over_out = t_over_in + rng.uniform(0.1, 0.25)
+    t_wait = (t_over_out + rng.uniform(0.3, 0.4)) if reach else t_enter + rng.uniform(0.35, 0.5)
+    t_approach = t_wait + rng.uniform(0.4, 0.8)
+    t_grasp = t_approach + rng.uniform(0.35, 0.5)
+    t_lift = t_grasp + rng.uniform(0.1, 0.25)
+    bump = None
+    if reach and rng.random() < preset.bump:
+        ang = rng.uniform(0, 2 * np.pi)
+        bump = (rng.uniform(0.01, 0.025) * np.array([np.cos(ang), np.sin(ang), 0.0]),
+                float(np.radians(rng.uniform(4, 12) * rng.choice([-1, 1]))))
+    t_carry = t_lift + rng.uniform(0.7, 0.9) if with_tool_use else t_lift
+    t_touch = t_carry + 0.45 if with_tool_use else t_lift
+    t_end = t_touch + 0.6 if with_tool_use else t_lift + 0.7
+    t_use_end = t_place = t_release = place = None
+    if preset.put_down and with_tool_use:
+        t_use_end = t_end
+        t_place = t_use_end + rng.uniform(0.45, 0.6)
+        t_release = t_place + 0.05
+        t_end = t_release + 0.5
+        place = np.array([rng.uniform(-0.08, 0.06), rng.uniform(0.1, 0.2), 0.0])
+    script = WildScript(
+        reach_over=reach, t_over_in=t_over_in, t_over_out=t_over_out, t_wait=t_wait, t_approach=t_approach,
+        bump=bump, t_bump=(t_over_in - 0.1, t_over_in + 0.06), t_use_end=t_use_end, t_place=t_place,
+        t_release=t_release, place=place, place_yaw=float(np.radians(rng.uniform(60, 150))),
+        shadow=(int(rng.integers(-12, 13)), int(rng.integers(4, 12))), shadow_strength=float(rng.uniform(0.2, 0.4)),
+        vignette=float(rng.uniform(0.1, 0.4)), cast=tuple(float(v) for v in rng.uniform(0.88, 1.12, 3)))
+    return script, t_enter, t_grasp, t_lift, t_carry, t_touch, t_end
+
+
+def _with_jerks(rng: np.random.Generator, traj: Trajectory, rate: float, t_end: float) -> Trajectory:
+    """``traj`` with sharp head turns (Poisson, ``rate`` per second; 1.5-3 degrees in 0.08-0.15 s, most
+    of it turned back 0.3-0.7 s later, as a glance is)."""
+    jerks, t = [], float(rng.exponential(1 / rate)) if rate > 0 else t_end
+    while t < t_end:
+        amp, ang, back = rng.uniform(1.5, 3.0), rng.uniform(0, 2 * np.pi), -rng.uniform(0.6, 1.0)
+        dp, dt = float(amp * np.cos(ang)), float(amp * np.sin(ang))
+        jerks.append((t, float(rng.uniform(0.08, 0.15)), dp, dt))
+        jerks.append((t + float(rng.uniform(0.3, 0.7)), float(rng.uniform(0.1, 0.2)), back * dp, back * dt))
+        t += float(rng.exponential(1 / rate))
+    return replace(traj, jerks=tuple(jerks))

@@ -2,8 +2,13 @@
 
 Layout: ``ground_truth/<take_narration_id>.json`` and ``ground_truth/<take_narration_id>/``
 holding ``take_<frame>.png`` (tool label map at each valid take pre-contact frame) and
-``use_<frame>.png`` (visible tool label map at each valid tool-use pre-contact frame). Label
-values: 0 background, 1 graspable part, 2 functional part.
+``use_<frame>.png`` (visible tool label map at each valid tool-use pre-contact frame), and for the
+take window (every frame from the segment start to the lift) ``full_<frame>.png`` (the whole tool's
+label map, parts hidden under a hand or arm included, where the tool is in the image) with
+``window.json`` (which of those frames are clean views, where a forearm covers the tool, blur per
+frame, the release frame, whether the tool was bumped). Label values: 0 background, 1 graspable
+part, 2 functional part. Ground truth written before the window files existed still loads; its
+window queries fall back to the valid pre-contact frames.
 """
 
 from __future__ import annotations
@@ -57,6 +62,7 @@ class InteractionTruth:
     hand_boxes: dict[int, Box] = field(default_factory=dict)
     target_boxes: dict[int, Box] = field(default_factory=dict)
     root: Path | None = None
+    _window: dict | None = field(default=None, repr=False, compare=False)
 
     # ------------------------------------------------------------ queries
     def _pose(self, frame: int) -> Pose:
@@ -96,6 +102,35 @@ class InteractionTruth:
         lab = self._label("take", frame)
         return lab == GRASP, lab == FUNCTIONAL
 
+    def window(self) -> dict:
+        """The take window's ``window.json`` (empty when this truth predates it), read once."""
+        if self._window is None:
+            path = Path(self.root or ".") / GT_DIR / self.take_narration_id / "window.json"
+            try:
+                self._window = json.loads(path.read_text()) if path.is_file() else {}
+            except (OSError, ValueError) as e:
+                raise InputError(path, f"bad synthetic window truth: {e}") from e
+        return self._window
+
+    def window_frames(self) -> list[int]:
+        """Frames with a whole-tool label map (the take window), or the valid pre-contact frames."""
+        return list(self.window().get("frames", self.precontact_frames))
+
+    def tool_labels(self, frame: int) -> np.ndarray | None:
+        """Whole-tool label map (uint8 256x456, 0/1/2, hidden parts included) at a take-window frame;
+        None outside the window (the frame shows another moment or the tool is held)."""
+        if frame in self.window().get("frames", ()):
+            return self._label("full", frame)
+        if frame in self.precontact_frames:  # older truth: the tool is wholly visible there
+            return self._label("take", frame)
+        return None
+
+    def is_clean(self, frame: int) -> bool:
+        """A clean view of the tool: no hand or arm pixel over it, the hand dilated 2 px not touching
+        it, the whole tool inside the image, and the tool at rest where it will be grasped."""
+        w = self.window()
+        return frame in (w["clean"] if "clean" in w else self.precontact_frames)
+
     def use_functional_mask(self, frame: int) -> np.ndarray:
         """Boolean mask of the visible functional part at a valid tool-use pre-contact frame."""
         if frame not in self.use_precontact_frames:
@@ -104,7 +139,7 @@ class InteractionTruth:
 
     # ------------------------------------------------------------ storage
     def to_json(self) -> bytes:
-        d = {k: v for k, v in self.__dict__.items() if k != "root"}
+        d = {k: v for k, v in self.__dict__.items() if k not in ("root", "_window")}
         for k in ("cameras", "tool_boxes", "hand_boxes", "target_boxes"):
             d[k] = {str(f): [round(float(x), 9) for x in v] for f, v in sorted(d[k].items())}
         d["intrinsics"] = K.tolist()
