@@ -65,8 +65,9 @@ class RecordIndex:
                 log.debug("record index segment %s ignored: %s", name, e)  # a cache: read the records
         return self
 
-    def lookup(self, stage: str, key: str) -> tuple[str, str | None] | None:
-        """(status, reason) of the record ``stage/key`` if a row is trusted, else None (read the file)."""
+    def lookup(self, stage: str, key: str) -> tuple[str, str | None, Token] | None:
+        """(status, reason, file token) of the record ``stage/key`` if a row is trusted, else None
+        (read the file)."""
         row = self.rows.get(stage, {}).get(key)
         if row is None:
             return None
@@ -78,7 +79,7 @@ class RecordIndex:
         if not row.startswith(token):
             return None
         status, _, reason = row[len(token):].partition(":")
-        return status, reason or None
+        return status, reason or None, (st.st_ino, st.st_mtime_ns, st.st_size)
 
     def learn(self, stage: str, key: str, status: str, reason: str | None, token: Token | None) -> None:
         """Remember what the record ``stage/key`` (whose file has ``token``) says."""

@@ -63,6 +63,7 @@ class RunSummary:
     # (stage, item) -> result key and status of this run, for the stages' finalize hooks.
     keys: dict[tuple[str, str], str] = field(default_factory=dict)
     status: dict[tuple[str, str], str] = field(default_factory=dict)
+    tokens: dict[tuple[str, str], Token | None] = field(default_factory=dict)
     targets: list[str] = field(default_factory=list)
     # The dataset stage's record (None if it did not run) and the input-file problems it holds.
     dataset_record: ResultRecord | None = None
@@ -70,10 +71,11 @@ class RunSummary:
     dispatched: int = 0  # items sent to the executor (the others were all cached, checked in the parent)
 
     def merge(self, item_id: str, events: Iterable[Event]) -> None:
-        for stage, status, reason, cached, key, *_ in events:
+        for stage, status, reason, cached, key, token in events:
             self.stages[stage].add(status, reason, cached)
             self.keys[(stage, item_id)] = key
             self.status[(stage, item_id)] = status
+            self.tokens[(stage, item_id)] = token
 
     def failed(self) -> list[tuple[str, str]]:
         """(stage, item) of every failed result, in item order; the dataset stage's as (stage, "")."""
@@ -323,20 +325,19 @@ def cached_events(run: RunContext, index: RecordIndex, item: Item, plan: list[st
     for name, key in zip(plan, plan_keys(run, index, item, plan), strict=True):
         spec = run.specs[name]
         hit = index.lookup(name, key)
-        token = None
         if hit is None:
             rec, token = run.store.read_record_token(name, key)
             if rec is None:
                 return None
-            hit = rec.status, rec.reason
+            hit = rec.status, rec.reason, token
             index.learn(name, key, rec.status, rec.reason, token)
-            if not _retry(*hit, spec, ok):
+            if not _retry(rec.status, rec.reason, spec, ok):
                 # Read from its file: perhaps written by a run killed before it moved the pointer.
                 run.store.point_latest(name, item.id, key)
-        if hit[0] == "failed" or (hit[1] == "upstream_not_ok" and _retry(*hit, spec, ok)):
+        if hit[0] == "failed" or (hit[1] == "upstream_not_ok" and _retry(hit[0], hit[1], spec, ok)):
             return None
         ok[name] = hit[0] == "ok"
-        events.append((name, hit[0], hit[1], True, key, token))
+        events.append((name, hit[0], hit[1], True, key, hit[2]))
     return events
 
 
@@ -479,14 +480,16 @@ def run_pipeline(
     return summary
 
 
-def current_record(run: RunContext, index: RecordIndex, stage: str, key: str) -> tuple[str, str | None] | None:
-    """(status, reason) of the record ``stage/key`` from the index, else from its file; None if missing."""
+def current_record(run: RunContext, index: RecordIndex, stage: str,
+                   key: str) -> tuple[str, str | None, Token | None] | None:
+    """(status, reason, file token) of the record ``stage/key`` from the index, else from its file;
+    None if missing."""
     hit = index.lookup(stage, key)
     if hit is None:
         rec, token = run.store.read_record_token(stage, key)
         if rec is None:
             return None
-        hit = rec.status, rec.reason
+        hit = rec.status, rec.reason, token
         index.learn(stage, key, rec.status, rec.reason, token)
     return hit
 
@@ -500,11 +503,12 @@ def _finalize(run: RunContext, index: RecordIndex, item_stages: list[str], all_i
         spec = run.specs[name]
         if spec.finalize is None:
             continue
-        current: list[tuple[Item, str, str | None]] = []  # item, key, status (None: no record)
+        # item, key, status (None: no record), token of the record file (a rewrite changes it)
+        current: list[tuple[Item, str, str | None, Token | None]] = []
         for it in all_items:
             key = summary.keys.get((name, it.id))
             if key is not None:
-                current.append((it, key, summary.status[(name, it.id)]))
+                current.append((it, key, summary.status[(name, it.id)], summary.tokens.get((name, it.id))))
                 continue
             keys: dict[str, str] = {}
             for stage in item_stages:
@@ -512,16 +516,16 @@ def _finalize(run: RunContext, index: RecordIndex, item_stages: list[str], all_i
                 if stage == name:
                     break
             hit = current_record(run, index, name, keys[name])
-            current.append((it, keys[name], hit[0] if hit else None))
+            current.append((it, keys[name], hit[0] if hit else None, hit[2] if hit else None))
         memo = sha256_hex(canonical_json({
             "stage": name, "version": spec.version, "params": dict(run.params(name)),
             "backends": run.backend_identities(name), "manifest": run.manifest.name,
-            "records": [[it.id, key, status] for it, key, status in current]}))
+            "records": [[it.id, key, status, token] for it, key, status, token in current]}))
         memo_path = run.store.root / "index" / "finalize" / f"{name}.{run.manifest.name}.json"
         if _memo_matches(run, memo_path, memo):
             continue
         records = [(it, run.store.read_record(name, key) if status is not None else None)
-                   for it, key, status in current]
+                   for it, key, status, _ in current]
         spec.finalize(run, records)
         _write_memo(run, memo_path, memo)
         index.flush()

@@ -35,3 +35,42 @@ def test_format_scale_names_every_measurement():
     text = format_scale(res)
     for word in ("peak RSS", "x1.01", "local-1", "36.0 items/min", "per 1,000 cached items"):
         assert word in text
+
+
+def test_noop_rerun_of_a_cached_store_starts_no_worker_and_imports_no_model_library(synth_root, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from tests.scale.helpers import write_manifest
+
+    m = write_manifest(tmp_path / "m.yaml", synth_root, tmp_path / "store")
+    run_pipeline(make_manifest(synth_root, tmp_path / "store"), "shard", progress=False)
+    code = (
+        "import json, sys, multiprocessing\n"
+        "import concurrent.futures.process as p\n"
+        "def refuse(*a, **k):\n    raise SystemExit('a worker pool was started')\n"
+        "p.ProcessPoolExecutor.__init__ = refuse\n"
+        "from egomine.cli import main\n"
+        "rc = main(['run', 'shard', '-m', sys.argv[1], '-q', '--workers', '2', '--executor', 'process'])\n"
+        "print(json.dumps({'rc': rc, 'children': len(multiprocessing.active_children()),\n"
+        "                  'models': [n for n in ('torch', 'transformers', 'ray') if n in sys.modules]}))\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code, str(m)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert " 0 stage results computed" in p.stdout
+    assert json.loads(p.stdout.strip().splitlines()[-1]) == {"rc": 0, "children": 0, "models": []}
+
+
+def test_synthetic_cached_store_is_a_noop_for_the_engine(synth_root, tmp_path):
+    from egomine.bench_scale import build_cached_store
+    from egomine.manifest import load_manifest
+    from egomine.shards.index import ShardIndex, run_index_path
+
+    manifest, store = build_cached_store(synth_root, tmp_path / "big", 30)
+    m = load_manifest(manifest)
+    first = run_pipeline(m, "shard", progress=False)  # reads the records, writes index and shards
+    assert first.items == 30 and first.executed == 0 and first.dispatched == 0
+    again = run_pipeline(m, "shard", progress=False)
+    assert again.executed == 0 and again.dispatched == 0 and again.stages["shard"].cached == 30
+    assert len(ShardIndex.load(run_index_path(store, m.name))) == again.stages["shard"].ok
