@@ -103,3 +103,12 @@ def test_a_dataset_moved_to_another_root_recomputes_nothing(original, tmp_path):
     s = Store(store)
     items = s.get_json(s.read_record("clips", s.latest_key("clips", DATASET_ITEM)).outputs["data"])["items"]
     assert all(it["take"]["source"].startswith("EPIC_100_train.csv:") for it in items)
+    # A frame replaced by one of the same size is seen: the video's items recompute.
+    frame = elsewhere / "P01" / "rgb_frames" / "P01_101" / f"frame_{OFFSET + 50:010d}.jpg"
+    data = bytearray(frame.read_bytes())
+    i = len(data) // 2
+    data[i] = data[i] ^ 0x01 if data[i] ^ 0x01 != 0xFF else data[i] ^ 0x02
+    frame.unlink()
+    frame.write_bytes(bytes(data))
+    assert len(data) == frame.stat().st_size
+    assert runner.run_pipeline(m, "shard", progress=False).executed > 0
