@@ -108,3 +108,30 @@ def test_rerun_mcap_reader_shows_images(tmp_path: Path) -> None:
             images[chunk.entity_path] = images.get(chunk.entity_path, 0) + chunk.num_rows
     assert images.get("/sample/image") == 3 and images.get("/sample/label") == 3
     assert "/sample/depth" in images and "/sample/contact_jpeg" in images
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "empty"])
+def test_an_existing_damaged_shard_is_rewritten_not_trusted_by_its_name(tmp_path: Path, damage: str) -> None:
+    from egomine.shards.index import damaged_shards, write_indexed_shards
+
+    index = write_indexed_shards(make_samples(4), tmp_path, samples_per_shard=2)
+    path = tmp_path / index.shards[0].name
+    good = path.read_bytes()
+    path.write_bytes({"garbage": b"x" * len(good), "truncated": good[:100], "empty": b""}[damage])
+    assert [name for name, _ in damaged_shards(tmp_path / "index.json")] == [path.name]
+    write_indexed_shards(make_samples(4), tmp_path, samples_per_shard=2)
+    assert path.read_bytes() == good and damaged_shards(tmp_path / "index.json") == []
+
+
+def test_a_shard_that_reads_back_wrong_after_writing_is_an_error(tmp_path: Path, monkeypatch) -> None:
+    from egomine.errors import StoreError
+    from egomine.shards import mcap_io
+
+    real = mcap_io.atomic_write
+
+    def lossy(path, data, **kw):
+        return real(path, data[:-1] + bytes([data[-1] ^ 1]), **kw)  # a disk that flips a bit
+
+    monkeypatch.setattr(mcap_io, "atomic_write", lossy)
+    with pytest.raises(StoreError, match="read back corrupt"):
+        write_shards(make_samples(2), tmp_path)
