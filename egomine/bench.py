@@ -3,14 +3,19 @@
 For each preset it generates a synthetic dataset, mines it with the default configuration and
 with the anchor configuration of the public release (SIFT, ratio 0.7, RANSAC at 4 px, the first
 matching frame, no cross-checks) and with pycolmap's LO-RANSAC, and prints one table per preset.
-Results also go to ``bench-results/bench.json`` and ``bench-results/bench.md``.
+Beside the per-interaction numbers it scores every shard sample as a trainer reads it (label map
+un-cropped, compared with the truth at the sample's own frame; egomine.evaluate). ``--quick`` (4
+videos x 3 interactions, default configuration only) is for fast iteration. Results also go to
+``bench-results/bench.json`` (with one row per shard sample) and ``bench-results/bench.md``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 from egomine.engine.runner import run_pipeline
@@ -34,6 +39,16 @@ ROWS = [
     ("graspable_iou_median", "graspable mask IoU, median", "{:.3f}"),
     ("functional_iou_median", "functional mask IoU, median", "{:.3f}"),
     ("yield_pct", "yield (% reaching a shard)", "{:.1f}"),
+    # Per shard sample, scored at the sample's own frame (what a trainer reads).
+    ("take_yield_pct", "takes reaching a shard (%)", "{:.1f}"),
+    ("clean_view_pct", "samples at a clean view (%)", "{:.1f}"),
+    ("sample_graspable_iou_median", "sample graspable IoU, median", "{:.3f}"),
+    ("sample_functional_iou_median", "sample functional IoU, median", "{:.3f}"),
+    ("sample_grasp_inside_pct", "sample grasp points in graspable part (%)", "{:.1f}"),
+    ("sample_part_iou_below_half_pct", "samples with a part IoU < 0.5 (%)", "{:.1f}"),
+    ("sample_functional_inside_tooluse_pct", "functional point in part, tool-use path (%)", "{:.1f}"),
+    ("sample_functional_inside_far_end_pct", "functional point in part, far-end path (%)", "{:.1f}"),
+    ("quality_auc", "quality AUC (both part IoUs >= 0.5)", "{:.3f}"),
 ]
 
 
@@ -47,7 +62,8 @@ def bench_manifest(root: Path, preset: str, config: dict, store: Path) -> Manife
     })
 
 
-def bench_preset(out: Path, preset: str, videos: int, per_video: int, workers: int, seed: int) -> dict:
+def bench_preset(out: Path, preset: str, videos: int, per_video: int, workers: int, seed: int,
+                 configs: list[str] | None = None) -> dict:
     from egomine.synth import generate
 
     root = out / f"data-{preset}"
@@ -56,7 +72,8 @@ def bench_preset(out: Path, preset: str, videos: int, per_video: int, workers: i
         generate(root, preset=preset, seed=seed, n_videos=videos, interactions_per_video=per_video)
     gen_s = time.perf_counter() - t0
     result = {"preset": preset, "generate_s": round(gen_s, 1), "configs": {}}
-    for name, config in CONFIGS.items():
+    for name in configs or list(CONFIGS):
+        config = CONFIGS[name]
         store = out / f"store-{preset}-{name}"
         m = bench_manifest(root, preset, config, store)
         t0 = time.perf_counter()
@@ -69,6 +86,7 @@ def bench_preset(out: Path, preset: str, videos: int, per_video: int, workers: i
         s["wall_s"] = round(wall, 1)
         s["seconds_per_stage"] = {k: round(v, 3) for k, v in acc.seconds.items()}
         s["skips"] = dict(acc.skips)
+        s["sample_rows"] = [asdict(r) for r in acc.samples]
         result["configs"][name] = s
     return result
 
@@ -78,8 +96,11 @@ def format_result(r: dict) -> str:
     lines = [f"### preset `{r['preset']}` ({r['configs'][names[0]]['interactions']} interactions, "
              f"generated in {r['generate_s']} s)", "",
              "| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    def cell(v, fmt: str) -> str:
+        return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
+
     for key, label, fmt in ROWS:
-        lines.append(f"| {label} | " + " | ".join(fmt.format(r["configs"][n][key]) for n in names) + " |")
+        lines.append(f"| {label} | " + " | ".join(cell(r["configs"][n].get(key), fmt) for n in names) + " |")
     lines.append("| interactions per minute (end to end) | "
                  + " | ".join(str(r["configs"][n]["interactions_per_min"]) for n in names) + " |")
     stages = list(r["configs"][names[0]]["seconds_per_stage"])
@@ -94,9 +115,14 @@ def format_result(r: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="egomine bench", description=__doc__)
-    ap.add_argument("--presets", default="easy,hard")
-    ap.add_argument("--videos", type=int, default=10)
-    ap.add_argument("--per-video", type=int, default=5)
+    ap.add_argument("--presets", default="easy,hard,wild")
+    ap.add_argument("--videos", type=int, default=None, help="videos per preset (default 10; 4 with --quick)")
+    ap.add_argument("--per-video", type=int, default=None,
+                    help="interactions per video (default 5; 3 with --quick)")
+    ap.add_argument("--configs", default=None,
+                    help=f"comma list of: {', '.join(CONFIGS)} (default all; default only with --quick)")
+    ap.add_argument("--quick", action="store_true",
+                    help="4 videos x 3 interactions, default configuration, accuracy part only unless --parts")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", default=".egomine/bench")
@@ -107,12 +133,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grasp-trials", type=int, default=100)
     ap.add_argument("--real-size", action="store_true", help="backends at real size (SAM ViT-B, DINOv2 ViT-B/14)")
     args = ap.parse_args(argv or [])
-    out = Path(args.out)
+    if args.quick and "--parts" not in (argv or []):
+        args.parts = "accuracy"
+    videos = args.videos or (4 if args.quick else 10)
+    per_video = args.per_video or (3 if args.quick else 5)
+    configs = args.configs.split(",") if args.configs else (["default"] if args.quick else list(CONFIGS))
+    bad = sorted(set(configs) - set(CONFIGS))
+    if bad:
+        ap.error(f"unknown config(s) {', '.join(bad)}; choose from {', '.join(CONFIGS)}")
+    out = Path(args.out) / "quick" if args.quick else Path(args.out)
     parts = set(args.parts.split(","))
     results: dict = {}
     texts = []
     if "accuracy" in parts:
-        results["accuracy"] = [bench_preset(out, p, args.videos, args.per_video, args.workers, args.seed)
+        results["accuracy"] = [bench_preset(out, p, videos, per_video, args.workers, args.seed, configs)
                                for p in args.presets.split(",")]
         texts += [format_result(r) for r in results["accuracy"]]
     if "backends" in parts:
