@@ -326,6 +326,9 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `egomine status | head`: the reader left, nothing is wrong
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - keep interpreter shutdown quiet
         return EXIT_OK
+    except OSError as e:  # the machine's, not egomine's: a file that cannot be read or written
+        print(f"egomine: error: {e}", file=sys.stderr)
+        return EXIT_REFUSED
     except KeyboardInterrupt:
         print("egomine: interrupted; finished results are kept in the store", file=sys.stderr)
         return EXIT_INTERRUPTED

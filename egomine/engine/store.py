@@ -173,7 +173,10 @@ class Store:
             raise CorruptObjectError(f"store object {path} is missing; its stage recomputes it") from None
         if verify and sha256_hex(data) != digest:
             # Removed, so every record naming it reads as missing and its stage recomputes it.
-            path.unlink(missing_ok=True)
+            try:
+                path.unlink(missing_ok=True)
+            except OSError:  # a read-only store: the rewrite that follows fails with a clear error
+                pass
             self.invalidate_index()
             raise CorruptObjectError(f"store object {path} was corrupt (content hash mismatch) and is removed; "
                                      "its stage recomputes it")
