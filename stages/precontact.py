@@ -25,7 +25,13 @@ from egomine.geometry.masks import mask_box, mask_to_png, png_to_mask
 from egomine.geometry.sampling import snap_into_mask
 from egomine.geometry.segmentation import object_coloured
 from egomine.mining import dets
-from egomine.mining.cleanview import HandNearness, ViewCandidate, choose_view, hand_track, score_views
+from egomine.mining.cleanview import (
+    HandNearness,
+    ViewCandidate,
+    choose_view,
+    hand_track,
+    score_views,
+)
 from egomine.mining.contact import grasp_from_cover
 from egomine.mining.critical import annotated_first, annotated_precontact
 from egomine.mining.plate import footprint_mask, later_frames
@@ -52,7 +58,9 @@ PARAMS = {
     "hand_clearance_px": 3.0,  # no hand box (or its arm) may come this close to the object box
     "track_gap_s": 0.25,  # a missed hand detection is filled from detections this near in time
     "track_dilate_s": 0.05,  # a frame this near in time to one with a hand near the object is not clean
-    "max_candidates": 6,  # candidates scored, nearest first, spread in time
+    "max_candidates": 6,  # views nearest to contact scored, spread in time, whatever the hand boxes say
+    "near_margin_s": 0.1,  # views with a hand box near the object are taken at least this long before contact
+    "chain_step_s": 0.1,  # where too few features span the gap, H is chained through frames this far apart
     "candidate_spacing_s": 0.05,  # at least this far apart
     "agreement_separation_s": 0.05,  # a view is compared with views at least this far away in time
     "min_agreement": 0.8,  # NCC of the object region with its best partner view
@@ -124,18 +132,29 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
     return obj.mask, obj.score, "plate" if mask is not None else "segmenter", numbers
 
 
+STARVED = ("too_few_matches", "too_few_inliers", "low_inlier_ratio")
+
+
 def _views(ctx, feats: RegionFeatures, frames, cf: int, box_c, cands) -> tuple[list[ViewCandidate], list[dict]]:
     """Homographies contact -> each candidate, checked; (passing views, every candidate's numbers)."""
     p = ctx.params
     views, rows = [], []
+    step = max(1, round(p.chain_step_s * ctx.inputs["detect"].data["frame_rate"]))
     for f, box_f in cands:
         est, _, _, fit = feats.homography_near(cf, f, ctx.seed, box_c, p.local_scale)
         reason, numbers = check_homography(est, box_c, feats.cfg.limits)
+        H = est.H
+        if reason in STARVED and cf - f > step:
+            # Too few features shared across the gap: through neighbours, which share many.
+            links = list(range(cf, f, -step)) + [f]
+            H_chain, numbers_c = feats.checked_chain(links, ctx.seed, box_c)
+            if H_chain is not None:
+                H, reason, numbers, fit = H_chain, None, numbers_c, "chain"
         row = {"frame": f, "fit": fit, **{k: numbers[k] for k in ("n_inliers", "inlier_ratio", "reproj_error_px") if k in numbers}}
         if reason is None:
-            carried = projected_box(est.H, box_c)
+            carried = projected_box(H, box_c)
             if box_f != box_c:  # a detected box there: the carried contact box must meet it
-                row["box_match_iou"] = box_match_iou(est.H, box_c, box_f)
+                row["box_match_iou"] = box_match_iou(H, box_c, box_f)
                 if row["box_match_iou"] < p.min_box_iou:
                     reason = "object_moved"
             # The contact box carried here covers the whole object even where the box detected here is
@@ -144,7 +163,7 @@ def _views(ctx, feats: RegionFeatures, frames, cf: int, box_c, cands) -> tuple[l
         row["rejected"] = reason
         rows.append(row)
         if reason is None:
-            views.append(ViewCandidate(f, tuple(float(v) for v in box_v), np.linalg.inv(est.H)))
+            views.append(ViewCandidate(f, tuple(float(v) for v in box_v), np.linalg.inv(H)))
     return views, rows
 
 
@@ -158,18 +177,31 @@ def run(ctx) -> Outcome:
     track = hand_track(frames, con["side"], max_gap=round(p.track_gap_s * rate))
     # Pixel distances are given at EPIC's 456 px wide rgb_frames and scale with the frame.
     near = HandNearness(frames, track, source.size, p.hand_clearance_px * source.size[0] / 456.0,
-                        dilate=round(p.track_dilate_s * rate))
+                        dilate=round(p.track_dilate_s * rate), side=con["side"])
     annotated = annotated_precontact(ctx.item.data["take"].get("critical_frames"), cf)
-    cands = candidate_frames(frames, cf, con["side"], box_c, max_back=max([max_back] + [cf - f for f in annotated]),
-                             near=near, max_area_ratio=p.max_area_ratio)
-    cands = annotated_first(cands, annotated, cf, max_back)
-    if not cands:
+    search = max([max_back] + [cf - f for f in annotated])
+    strict = candidate_frames(frames, cf, con["side"], box_c, max_back=search, near=near, max_area_ratio=p.max_area_ratio)
+    loose = candidate_frames(frames, cf, con["side"], box_c, max_back=search, max_area_ratio=p.max_area_ratio,
+                             check_hands=False)
+    if not loose:
         return skip("object_never_visible", contact_frame=cf, frames_searched=max_back)
     feats = RegionFeatures(source, frames, box_c, homography_config(p), track=track)
-    pool = [c for c in cands if c[0] in annotated][:1] + spread(
-        [c for c in cands if c[0] not in annotated], p.max_candidates, max(1, round(p.candidate_spacing_s * rate)))
+    spacing = max(1, round(p.candidate_spacing_s * rate))
+    # Views clear of every tracked hand and arm first; where none registers (a hand waiting beside
+    # a diagonal tool keeps its box on the tool's box for the whole window), views at least
+    # ``near_margin_s`` before contact whatever the boxes say, where the pixels alone decide.
+    fho = [c for c in annotated_first(loose, annotated, cf, max_back) if c[0] in annotated][:1]
+    pool = fho + spread([c for c in strict if c[0] not in annotated], p.max_candidates, spacing)
     views, rows = _views(ctx, feats, frames, cf, box_c, pool)
-    score_views(views, {v.frame: feats.image(v.frame) for v in views}, max(1, round(p.agreement_separation_s * rate)))
+    path = "clear_of_hands"
+    if not [v for v in views if v.frame not in annotated]:
+        margin = round(p.near_margin_s * rate)
+        extra = spread([c for c in loose if c[0] <= cf - margin and c[0] not in {q[0] for q in pool}],
+                       p.max_candidates, spacing)
+        more_views, more_rows = _views(ctx, feats, frames, cf, box_c, extra)
+        views, rows, path = views + more_views, rows + more_rows, "hand_near"
+    images = {v.frame: feats.image(v.frame) for v in views}
+    score_views(views, images, max(1, round(p.agreement_separation_s * rate)))
     rejected = Counter(r["rejected"] for r in rows if r["rejected"])
     chosen = None
     while views:
@@ -192,10 +224,11 @@ def run(ctx) -> Outcome:
     for v in views:
         row = next(r for r in rows if r["frame"] == v.frame)
         row.update(sharpness=round(v.sharpness, 2), agreement=None if v.agreement is None else round(v.agreement, 4),
-                   partner=v.partner)
+                   partner=v.partner, changed=None if v.changed is None else round(v.changed, 4))
     if chosen is None:
         reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
-        return skip(reason, candidates=len(cands), tried=len(pool), **{f"rejected_{k}": v for k, v in rejected.items()})
+        return skip(reason, candidates=len(loose), clear_candidates=len(strict), tried=len(pool),
+                    **{f"rejected_{k}": v for k, v in rejected.items()})
     f, box_p, H = chosen.frame, chosen.box, np.linalg.inv(chosen.H_to_contact)
     est, pa, pb, _ = feats.homography_near(cf, f, ctx.seed, box_c, p.local_scale)  # the inlier matches for QA
     img_p = feats.image(f)
@@ -224,14 +257,14 @@ def run(ctx) -> Outcome:
         "object_mask_score": obj_score, "object_mask_source": source_name,
         "precontact_source": "fho" if f in annotated else "detections", "candidates": rows,
         "grasp_source": grasp_source, "covered_px": covered_px,
-        "view_choice": why,
+        "view_choice": why, "view_path": path,
     }
     row = next(r for r in rows if r["frame"] == f)
     numbers = {k: v for k, v in row.items() if isinstance(v, int | float) and k not in ("frame", "partner")}
-    numbers.update(frames_back=cf - f, candidates=len(cands), n_matches=est.n_matches, n_inliers=est.n_inliers,
+    numbers.update(frames_back=cf - f, candidates=len(loose), clear_candidates=len(strict), n_matches=est.n_matches, n_inliers=est.n_inliers,
                    inlier_ratio=est.inlier_ratio, reproj_error_px=est.reproj_error_px,
                    views_agreeing=sum(v.agreement is not None and v.agreement >= p.min_agreement for v in views),
                    points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
-                   annotated_candidates=sum(c[0] in annotated for c in cands), annotated_precontact=int(f in annotated),
+                   annotated_candidates=sum(c[0] in annotated for c in loose), annotated_precontact=int(f in annotated),
                    **{f"rejected_{k}": v for k, v in rejected.items()})
     return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(solid)}, **numbers)

@@ -52,10 +52,16 @@ def hand_track(frames: dict[int, FrameDetections], side: HandSide | int, max_gap
 
 
 def entry_edge(box: Box, size: tuple[int, int]) -> str:
-    """The frame edge a hand's forearm enters from: the nearest of bottom, left and right."""
+    """The frame edge a hand's forearm enters from. In egocentric views that is the bottom edge,
+    whatever the hand reaches for (a hand at the top of the frame has its arm across the frame);
+    a side edge only where the hand box touches it in the upper half of the frame."""
     w, h = size
-    edges = {"bottom": h - 1 - box[3], "left": box[0], "right": w - 1 - box[2]}
-    return min(edges, key=edges.get)
+    x1, y1, x2, y2 = box
+    if y2 < h / 2 and x1 <= 0.02 * w:
+        return "left"
+    if y2 < h / 2 and x2 >= 0.98 * w - 1:
+        return "right"
+    return "bottom"
 
 
 def wrist_point(box: Box, size: tuple[int, int]) -> tuple[float, float]:
@@ -65,14 +71,20 @@ def wrist_point(box: Box, size: tuple[int, int]) -> tuple[float, float]:
             "right": (x2, (y1 + y2) / 2)}[entry_edge(box, size)]
 
 
-def arm_polygon(box: Box, size: tuple[int, int]) -> np.ndarray:
-    """The hand box and the band from it to the nearest of the bottom, left and right frame edges
-    (a forearm enters from there; never from the top in egocentric views), as a convex polygon."""
+def arm_polygon(box: Box, size: tuple[int, int], side: HandSide | int | None = None) -> np.ndarray:
+    """The hand box and the band its forearm covers to the entry edge (``entry_edge``), as a convex
+    polygon. From the bottom edge the band widens towards the hand's own corner (a right forearm
+    runs down to the right), half way to it; without a side it runs straight down."""
     w, h = size
     x1, y1, x2, y2 = box
     edge = entry_edge(box, size)
     if edge == "bottom":
-        far = [(x1, h - 1.0), (x2, h - 1.0)]
+        lo, hi = x1, x2
+        if side is not None and int(side) == int(HandSide.RIGHT):
+            hi = x2 + 0.5 * (w - 1 - x2)
+        elif side is not None and int(side) == int(HandSide.LEFT):
+            lo = x1 / 2
+        far = [(lo, h - 1.0), (hi, h - 1.0)]
     elif edge == "left":
         far = [(0.0, y1), (0.0, y2)]
     else:
@@ -103,11 +115,13 @@ class HandNearness:
     clearance_px: float
     dilate: int  # frames: a frame within this many of a "near" frame is near too
 
+    side: HandSide | int | None = None  # the tracked hand's side
+
     def _near_at(self, f: int, box: Box) -> bool:
-        boxes = [h.box for h in self.frames[f].hands] if f in self.frames else []
+        hands = [(h.box, h.side) for h in self.frames[f].hands] if f in self.frames else []
         if f in self.track:
-            boxes.append(self.track[f])
-        return any(touches(arm_polygon(b, self.size), box, self.clearance_px) for b in boxes)
+            hands.append((self.track[f], self.side))
+        return any(touches(arm_polygon(b, self.size, s), box, self.clearance_px) for b, s in hands)
 
     def near(self, f: int, box: Box) -> bool:
         return any(self._near_at(g, box) for g in range(f - self.dilate, f + self.dilate + 1))
@@ -164,6 +178,7 @@ class ViewCandidate:
     sharpness: float = 0.0
     agreement: float | None = None  # best region agreement with a candidate at another moment
     partner: int | None = None
+    changed: float | None = None  # largest changed blob against the reference, share of the object
 
 
 def score_views(cands: list[ViewCandidate], images: dict[int, np.ndarray], min_separation: int) -> None:
@@ -199,3 +214,76 @@ def choose_view(cands: list[ViewCandidate], min_agreement: float, sharpness_tole
     top = max(c.sharpness for c in agreeing)
     sharp = [c for c in agreeing if c.sharpness >= (1.0 - sharpness_tolerance) * top]
     return max(sharp, key=lambda c: c.frame), "agreeing_view"
+
+
+def masked_agreement(img_a: np.ndarray, mask_a: np.ndarray, img_b: np.ndarray, H_ab: np.ndarray,
+                     ring_px: int = 3, blur_sigma: float = 1.0) -> float:
+    """NCC of ``img_a`` with ``img_b`` warped onto it by ``H_ab``, over the object's pixels in ``a``
+    and a ring of ``ring_px`` around them (a finger touching the outline shows there), at the
+    canonical patch size. A hand near the object box but off the object does not count; a
+    hand, an arm or blur over the object does."""
+    h, w = img_a.shape[:2]
+    ys, xs = np.nonzero(mask_a)
+    if len(xs) < 8:
+        return float("nan")
+    box = (float(xs.min()), float(ys.min()), float(xs.max()), float(ys.max()))
+    ring = ring_px * w / 456.0
+    A, size = _canonical(box, ring + 1.0, (w, h))
+    a = cv2.warpPerspective(_gray(img_a), A, size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
+    b = cv2.warpPerspective(_gray(img_b), A @ np.linalg.inv(H_ab), size, flags=cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_REPLICATE)
+    m = cv2.warpPerspective(mask_a.astype(np.uint8), A, size, flags=cv2.INTER_NEAREST)
+    r = max(1, int(round(ring * A[0, 0])))
+    m = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))).astype(bool)
+    va = cv2.GaussianBlur(a, (0, 0), blur_sigma).astype(np.float64)[m]
+    vb = cv2.GaussianBlur(b, (0, 0), blur_sigma).astype(np.float64)[m]
+    va, vb = va - va.mean(), vb - vb.mean()
+    den = float(np.sqrt((va @ va) * (vb @ vb)))
+    return float(va @ vb / den) if den > 1e-9 else float("nan")
+
+
+def agree_with_reference(views: list[ViewCandidate], ref: ViewCandidate, mask_ref: np.ndarray,
+                         images: dict[int, np.ndarray]) -> None:
+    """Each view's agreement with the reference view on the object's pixels (``masked_agreement``);
+    the reference agrees with itself."""
+    H_ref_c = ref.H_to_contact
+    for v in views:
+        if v.frame == ref.frame:
+            v.agreement, v.partner, v.changed = 1.0, ref.frame, 0.0
+            continue
+        H_ref_v = np.linalg.inv(v.H_to_contact) @ H_ref_c
+        v.agreement, v.partner = masked_agreement(images[ref.frame], mask_ref, images[v.frame], H_ref_v), ref.frame
+        v.changed = changed_blob(images[ref.frame], mask_ref, images[v.frame], H_ref_v)
+
+
+def changed_blob(img_a: np.ndarray, mask_a: np.ndarray, img_b: np.ndarray, H_ab: np.ndarray,
+                 ring_px: int = 3, blur_sigma: float = 1.0, min_diff: float = 15.0) -> float:
+    """The largest connected blob of changed pixels over the object and a ring of ``ring_px``
+    around it, as a fraction of the object's area, after warping ``img_b`` onto ``img_a`` by ``H_ab``
+    and matching its gain and offset there. A fingertip touching the outline is such a blob; sensor
+    noise, JPEG and a fraction of a pixel of misregistration are not (the threshold is the larger
+    of ``min_diff`` grey levels and four times the median difference)."""
+    h, w = img_a.shape[:2]
+    ys, xs = np.nonzero(mask_a)
+    if len(xs) < 8:
+        return float("nan")
+    box = (float(xs.min()), float(ys.min()), float(xs.max()), float(ys.max()))
+    ring = ring_px * w / 456.0
+    A, size = _canonical(box, ring + 1.0, (w, h))
+    a = cv2.warpPerspective(_gray(img_a), A, size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
+    b = cv2.warpPerspective(_gray(img_b), A @ np.linalg.inv(H_ab), size, flags=cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_REPLICATE)
+    obj = cv2.warpPerspective(mask_a.astype(np.uint8), A, size, flags=cv2.INTER_NEAREST)
+    r = max(1, int(round(ring * A[0, 0])))
+    m = cv2.dilate(obj, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))).astype(bool)
+    fa = cv2.GaussianBlur(a, (0, 0), blur_sigma).astype(np.float32)
+    fb = cv2.GaussianBlur(b, (0, 0), blur_sigma).astype(np.float32)
+    va, vb = fa[m], fb[m]
+    sb = float(vb.std())
+    fb = (fb - vb.mean()) * (float(va.std()) / sb if sb > 1e-6 else 1.0) + va.mean()
+    diff = np.abs(fa - fb)
+    thresh = max(min_diff, 4.0 * float(np.median(diff[m])))
+    changed = ((diff > thresh) & m).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(changed, connectivity=8)
+    largest = int(stats[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0
+    return largest / max(1.0, float(obj.sum()))

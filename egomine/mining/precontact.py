@@ -29,14 +29,16 @@ from egomine.types import Box, FrameDetections, box_area, box_intersection, box_
 
 def candidate_frames(frames: dict[int, FrameDetections], contact_frame: int, side: int, contact_box: Box,
                      *, max_back: int, near: HandNearness | None = None, max_area_ratio: float = 1.6,
-                     hand_clearance_px: float = 3.0, min_iou: float = 0.2) -> list[tuple[int, Box]]:
+                     hand_clearance_px: float = 3.0, min_iou: float = 0.2,
+                     check_hands: bool = True) -> list[tuple[int, Box]]:
     """Frames before contact, nearest first, where the active hand is not in contact and no hand
     comes near the object: with ``near`` (egomine.mining.cleanview), no tracked hand or its arm in
     the frames around; without it, no hand box in the frame itself.
 
     The object box of a frame is the detected box that overlaps the contact box most (IoU >=
     ``min_iou``, similar area), else the contact box itself: a missed or jittered object detection
-    must not hide a clean view. The homography then carries the contact box (``projected_box``)."""
+    must not hide a clean view. The homography then carries the contact box (``projected_box``).
+    Without ``check_hands`` no hand box is tested at all (pixel evidence decides later)."""
     out = []
     area = box_area(contact_box)
     for f in range(contact_frame - 1, contact_frame - max_back - 1, -1):
@@ -50,7 +52,9 @@ def candidate_frames(frames: dict[int, FrameDetections], contact_frame: int, sid
             if box_iou(obj.box, contact_box) >= min_iou and 1 / max_area_ratio <= ratio <= max_area_ratio:
                 box = obj.box
         test = union_box(box, contact_box)
-        if near is not None:
+        if not check_hands:  # only the contact state: the caller's pixels decide
+            pass
+        elif near is not None:
             if near.near(f, test):
                 continue
         elif any(box_intersection(test, dets.expand_box(h.box, hand_clearance_px)) for h in d.hands):
@@ -168,6 +172,22 @@ class RegionFeatures:
         if local.H is None or local.n_inliers < lim.min_inliers or local.inlier_ratio < lim.min_inlier_ratio:
             return est, pa, pb, "wide"
         return local, pa[near], pb[near], "local"
+
+    def checked_chain(self, frames_seq: list[int], seed: int, box: Box):
+        """The product of consecutive estimates along ``frames_seq`` where every link passes the
+        limits on the box carried so far (frames far apart share too few features; neighbours share
+        many). Returns (H or None, the weakest link's numbers)."""
+        Hs, weakest, carried = [], {}, box
+        for a, b in zip(frames_seq[:-1], frames_seq[1:], strict=True):
+            est, _, _ = self.homography(a, b, seed)
+            reason, numbers = check_homography(est, carried, self.cfg.limits)
+            if reason is not None:
+                return None, {**numbers, "chain_reason": reason}
+            if not weakest or numbers["n_inliers"] < weakest["n_inliers"]:
+                weakest = numbers
+            Hs.append(est.H)
+            carried = projected_box(est.H, carried)
+        return compose(*Hs), weakest
 
     def chain(self, frames_seq: list[int], seed: int) -> np.ndarray | None:
         """Product of the consecutive estimates along ``frames_seq``; None if a link finds no model."""

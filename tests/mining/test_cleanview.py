@@ -86,9 +86,16 @@ def test_the_forearm_over_the_tool_rejects_a_frame_whose_hand_box_is_clear():
     assert len(candidate_frames(frames2, 30, HandSide.RIGHT, TOOL, max_back=20, near=near2)) == 20
 
 
-def test_arm_polygon_runs_to_the_nearest_side_edge():
-    poly = arm_polygon((5.0, 100.0, 40.0, 140.0), SIZE)
-    assert poly[:, 0].min() == 0.0 and poly[:, 1].max() <= 140.0
+def test_the_arm_runs_to_the_bottom_edge_even_for_a_hand_at_the_top_and_widens_to_its_side():
+    # A hand reaching for the top of the frame: its arm crosses everything below it, never to the left.
+    top = (150.0, 5.0, 180.0, 35.0)
+    poly = arm_polygon(top, SIZE, HandSide.RIGHT)
+    assert poly[:, 1].max() == SIZE[1] - 1 and poly[:, 0].min() >= 150.0
+    assert touches(poly, (170.0, 120.0, 200.0, 140.0), 3.0)  # a tool under the forearm
+    assert poly[:, 0].max() > 300.0  # a right forearm runs down towards the right corner
+    # A hand at a side edge in the upper half has its arm come in from that side.
+    side = arm_polygon((0.0, 40.0, 30.0, 80.0), SIZE, HandSide.LEFT)
+    assert side[:, 0].min() == 0.0 and side[:, 1].max() <= 80.0
 
 
 def _table(seed: int = 0) -> np.ndarray:
