@@ -224,7 +224,7 @@ def run(ctx) -> Outcome:
     for v in views:
         row = next(r for r in rows if r["frame"] == v.frame)
         row.update(sharpness=round(v.sharpness, 2), agreement=None if v.agreement is None else round(v.agreement, 4),
-                   partner=v.partner, changed=None if v.changed is None else round(v.changed, 4))
+                   partner=v.partner)
     if chosen is None:
         reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
         return skip(reason, candidates=len(loose), clear_candidates=len(strict), tried=len(pool),

@@ -178,7 +178,6 @@ class ViewCandidate:
     sharpness: float = 0.0
     agreement: float | None = None  # best region agreement with a candidate at another moment
     partner: int | None = None
-    changed: float | None = None  # largest changed blob against the reference, share of the object
 
 
 def score_views(cands: list[ViewCandidate], images: dict[int, np.ndarray], min_separation: int) -> None:
@@ -215,75 +214,3 @@ def choose_view(cands: list[ViewCandidate], min_agreement: float, sharpness_tole
     sharp = [c for c in agreeing if c.sharpness >= (1.0 - sharpness_tolerance) * top]
     return max(sharp, key=lambda c: c.frame), "agreeing_view"
 
-
-def masked_agreement(img_a: np.ndarray, mask_a: np.ndarray, img_b: np.ndarray, H_ab: np.ndarray,
-                     ring_px: int = 3, blur_sigma: float = 1.0) -> float:
-    """NCC of ``img_a`` with ``img_b`` warped onto it by ``H_ab``, over the object's pixels in ``a``
-    and a ring of ``ring_px`` around them (a finger touching the outline shows there), at the
-    canonical patch size. A hand near the object box but off the object does not count; a
-    hand, an arm or blur over the object does."""
-    h, w = img_a.shape[:2]
-    ys, xs = np.nonzero(mask_a)
-    if len(xs) < 8:
-        return float("nan")
-    box = (float(xs.min()), float(ys.min()), float(xs.max()), float(ys.max()))
-    ring = ring_px * w / 456.0
-    A, size = _canonical(box, ring + 1.0, (w, h))
-    a = cv2.warpPerspective(_gray(img_a), A, size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
-    b = cv2.warpPerspective(_gray(img_b), A @ np.linalg.inv(H_ab), size, flags=cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_REPLICATE)
-    m = cv2.warpPerspective(mask_a.astype(np.uint8), A, size, flags=cv2.INTER_NEAREST)
-    r = max(1, int(round(ring * A[0, 0])))
-    m = cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))).astype(bool)
-    va = cv2.GaussianBlur(a, (0, 0), blur_sigma).astype(np.float64)[m]
-    vb = cv2.GaussianBlur(b, (0, 0), blur_sigma).astype(np.float64)[m]
-    va, vb = va - va.mean(), vb - vb.mean()
-    den = float(np.sqrt((va @ va) * (vb @ vb)))
-    return float(va @ vb / den) if den > 1e-9 else float("nan")
-
-
-def agree_with_reference(views: list[ViewCandidate], ref: ViewCandidate, mask_ref: np.ndarray,
-                         images: dict[int, np.ndarray]) -> None:
-    """Each view's agreement with the reference view on the object's pixels (``masked_agreement``);
-    the reference agrees with itself."""
-    H_ref_c = ref.H_to_contact
-    for v in views:
-        if v.frame == ref.frame:
-            v.agreement, v.partner, v.changed = 1.0, ref.frame, 0.0
-            continue
-        H_ref_v = np.linalg.inv(v.H_to_contact) @ H_ref_c
-        v.agreement, v.partner = masked_agreement(images[ref.frame], mask_ref, images[v.frame], H_ref_v), ref.frame
-        v.changed = changed_blob(images[ref.frame], mask_ref, images[v.frame], H_ref_v)
-
-
-def changed_blob(img_a: np.ndarray, mask_a: np.ndarray, img_b: np.ndarray, H_ab: np.ndarray,
-                 ring_px: int = 3, blur_sigma: float = 1.0, min_diff: float = 15.0) -> float:
-    """The largest connected blob of changed pixels over the object and a ring of ``ring_px``
-    around it, as a fraction of the object's area, after warping ``img_b`` onto ``img_a`` by ``H_ab``
-    and matching its gain and offset there. A fingertip touching the outline is such a blob; sensor
-    noise, JPEG and a fraction of a pixel of misregistration are not (the threshold is the larger
-    of ``min_diff`` grey levels and four times the median difference)."""
-    h, w = img_a.shape[:2]
-    ys, xs = np.nonzero(mask_a)
-    if len(xs) < 8:
-        return float("nan")
-    box = (float(xs.min()), float(ys.min()), float(xs.max()), float(ys.max()))
-    ring = ring_px * w / 456.0
-    A, size = _canonical(box, ring + 1.0, (w, h))
-    a = cv2.warpPerspective(_gray(img_a), A, size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
-    b = cv2.warpPerspective(_gray(img_b), A @ np.linalg.inv(H_ab), size, flags=cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_REPLICATE)
-    obj = cv2.warpPerspective(mask_a.astype(np.uint8), A, size, flags=cv2.INTER_NEAREST)
-    r = max(1, int(round(ring * A[0, 0])))
-    m = cv2.dilate(obj, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))).astype(bool)
-    fa = cv2.GaussianBlur(a, (0, 0), blur_sigma).astype(np.float32)
-    fb = cv2.GaussianBlur(b, (0, 0), blur_sigma).astype(np.float32)
-    va, vb = fa[m], fb[m]
-    sb = float(vb.std())
-    fb = (fb - vb.mean()) * (float(va.std()) / sb if sb > 1e-6 else 1.0) + va.mean()
-    diff = np.abs(fa - fb)
-    thresh = max(min_diff, 4.0 * float(np.median(diff[m])))
-    changed = ((diff > thresh) & m).astype(np.uint8)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(changed, connectivity=8)
-    largest = int(stats[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0
-    return largest / max(1.0, float(obj.sum()))
