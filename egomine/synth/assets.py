@@ -301,16 +301,32 @@ def _lighting(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
     return light
 
 
+# Worktop colours (BGR) of real kitchens: oak, walnut, beech, white and grey laminate, granite, slate, beige.
+WORKTOP_COLOURS = ((80, 130, 180), (45, 70, 100), (120, 170, 210), (225, 228, 230), (160, 160, 155),
+                   (60, 62, 65), (95, 100, 105), (170, 200, 215))
+CRUMB_COLOURS = ((60, 110, 170), (230, 235, 240), (40, 120, 60), (30, 40, 60), (90, 170, 220))
+
+
+def _worktop_colour(rng: np.random.Generator) -> np.ndarray:
+    c = np.array(WORKTOP_COLOURS[int(rng.integers(len(WORKTOP_COLOURS)))], np.float32)
+    return np.clip(c * rng.uniform(0.85, 1.15) + rng.normal(0, 6, 3), 0, 255)
+
+
 def wild_table_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
-    """A worktop in one of four styles (wood, tiles, stone, plain laminate), with crumbs, stains and light."""
+    """A worktop in one of four styles (wood, tiles, stone, plain laminate) in real worktop colours,
+    with crumbs, stains and a static light field."""
     style = int(rng.integers(4))
-    base = np.array(_rand_colour(rng, 50, 215), np.float32)
+    base = _worktop_colour(rng)
     if style == 0:
-        img = table_texture(rng, w, h, float(rng.uniform(0.1, 0.5)))
+        x = np.arange(w, dtype=np.float32)[None, :]
+        y = np.arange(h, dtype=np.float32)[:, None]
+        grain = np.sin(y * rng.uniform(0.1, 0.3) + 3 * np.sin(x * 0.01 + rng.uniform(0, 6)))
+        img = base[None, None, :] * (0.85 + 0.12 * grain)[..., None]
+        img = np.clip(img + rng.normal(0, 8, (h, w, 1)), 0, 255).astype(np.uint8)
     elif style == 1:
         img = np.zeros((h, w, 3), np.uint8)
         t = int(rng.integers(16, 40))
-        grout = _rand_colour(rng, 40, 230)
+        grout = tuple(int(v) for v in rng.integers(150, 235) + rng.integers(-8, 9, 3))
         img[:] = grout
         for ty in range(0, h, t):
             for tx in range(0, w, t):
@@ -326,7 +342,8 @@ def wild_table_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
         img = np.clip(base[None, None] + rng.normal(0, 4, (h, w, 1)), 0, 255).astype(np.uint8)
     for _ in range(int(rng.integers(40, 160))):  # crumbs
         c = (int(rng.integers(0, w)), int(rng.integers(0, h)))
-        cv2.circle(img, c, int(rng.integers(1, 3)), _rand_colour(rng, 20, 240), -1)
+        col = np.array(CRUMB_COLOURS[int(rng.integers(len(CRUMB_COLOURS)))]) + rng.integers(-20, 21, 3)
+        cv2.circle(img, c, int(rng.integers(1, 3)), tuple(int(v) for v in np.clip(col, 0, 255)), -1)
     for _ in range(int(rng.integers(0, 4))):  # stains: soft darker blobs
         m = np.zeros((h, w), np.float32)
         cv2.ellipse(m, (int(rng.integers(0, w)), int(rng.integers(0, h))),
@@ -339,6 +356,8 @@ def wild_table_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
 def wild_wall_texture(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
     """Back wall: paint, splashback tiles, and cupboard doors or a bright window, under a light field."""
     img = wall_texture(rng, w, h)
+    grey = img.mean(axis=2, keepdims=True)
+    img = np.clip(grey + 0.45 * (img - grey), 0, 255).astype(np.uint8)  # real paint and tiles are muted
     if rng.random() < 0.6:  # cupboard doors with handles
         col = _rand_colour(rng, 60, 240)
         dw = int(rng.integers(70, 120))

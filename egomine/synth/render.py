@@ -115,11 +115,15 @@ def cast_shadow(canvas: np.ndarray, mask: np.ndarray, offset: tuple[int, int], s
     canvas *= (1.0 - strength * m)[..., None]
 
 
-def vignette(canvas: np.ndarray, strength: float, cast: tuple[float, float, float]) -> None:
-    """Lens vignetting (darker corners) and a colour cast (white balance), in place."""
+def vignette(canvas: np.ndarray, strength: float, cast: tuple[float, float, float], saturation: float = 1.0) -> None:
+    """Lens vignetting (darker corners), a colour cast (white balance) and a camera's muted colours
+    (``saturation`` < 1 blends towards grey), in place."""
     x = np.linspace(-1, 1, WIDTH, dtype=np.float32)[None, :]
     y = np.linspace(-1, 1, HEIGHT, dtype=np.float32)[:, None]
     v = 1.0 - strength * (x * x + y * y) / 2
+    if saturation != 1.0:
+        grey = canvas.mean(axis=2, keepdims=True)
+        canvas -= (1.0 - saturation) * (canvas - grey)
     canvas *= v[..., None] * np.asarray(cast, np.float32)
 
 

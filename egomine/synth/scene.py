@@ -357,7 +357,7 @@ class Segment:
                 hand, hand_box, fingers = hmask, b, fmask
         gain = 1.0 + self.preset.light_drift * np.sin(2 * np.pi * 0.3 * tau + self.light_phase)
         if self.wild is not None:
-            vignette(canvas, self.wild.vignette, self.wild.cast)
+            vignette(canvas, self.wild.vignette, self.wild.cast, 0.7)
         blur = self._blur(tau, frame_dt)
         img = finish(canvas, gain, blur)
 
