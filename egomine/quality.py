@@ -19,9 +19,6 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-# Default of --min-quality for export, ShardDataset and train: samples whose meta["quality"] is below
-# it are dropped. 0.0 keeps everything until the lead calibrates the score and sets it here.
-DEFAULT_MIN_QUALITY = 0.0
 NEUTRAL = 0.75  # a check that could not be made neither rewards nor condemns
 FLOOR = 0.02  # so a single zero factor does not erase how good everything else is
 WEIGHTS = {"stored_transfer": 2.0, "photometric_agreement": 2.0, "prompts_in_masks": 2.0,
@@ -64,6 +61,13 @@ def factors(pre: dict[str, Any], seg: dict[str, Any], cor: dict[str, Any], conta
     out["view_agreement"] = NEUTRAL if agreement is None else _clip((agreement - 0.5) / 0.5)
     agreeing = _num(pre, "views_agreeing")
     out["views_agreeing"] = NEUTRAL if agreeing is None else _clip(agreeing / 3.0)
+    # How much of its box the object mask fills: a thin diagonal tool fills little, but a mask that
+    # fills almost nothing lost the tool and one that fills the whole box took in the table.
+    fill = _num(pre, "object_box_fill")
+    out["mask_not_tiny"] = NEUTRAL if fill is None else _clip(fill / 0.1)
+    out["mask_not_box"] = NEUTRAL if fill is None else _clip((1.0 - fill) / 0.3)
+    out["footprint"] = 1.0 if (_num(pre, "plate_views") or 0) >= 2 and "plate_rejected_area" not in pre else 0.5
+    out["grasp_from_cover"] = 1.0 if _num(pre, "grasp_from_cover") else 0.5
     ev = evidence or {}
     if "snap_distance_rel" in ev:
         # Grasp points come from the hand's contour, so some snapping is normal; snapping across the object is not.
@@ -139,3 +143,9 @@ def fit_calibration(rows: list[tuple[dict[str, float], bool]], l2: float = 1.0, 
             break
     return {"bias": round(float(w[0]), 6), "weights": {k: round(float(v), 6) for k, v in zip(names, w[1:], strict=True)},
             "n": len(rows), "n_right": int(y.sum())}
+
+
+# Default of --min-quality for export, ShardDataset and train: samples whose meta["quality"] is below
+# it are dropped. The shipped calibration's threshold (egomine.quality_fit: it keeps 90 % of the right
+# samples of its calibration set); 0.0, keeping everything, where no calibration is shipped.
+DEFAULT_MIN_QUALITY: float = float((load_calibration() or {}).get("min_quality", 0.0))

@@ -46,7 +46,7 @@ from egomine.mining.precontact import (
     projected_box,
     spread,
 )
-from egomine.types import box_iou
+from egomine.types import box_area, box_iou
 
 NAME = "precontact"
 VERSION = 13
@@ -265,6 +265,8 @@ def run(ctx) -> Outcome:
                    inlier_ratio=est.inlier_ratio, reproj_error_px=est.reproj_error_px,
                    views_agreeing=sum(v.agreement is not None and v.agreement >= p.min_agreement for v in views),
                    points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
+                   object_box_fill=float(obj_mask.sum()) / max(1.0, box_area(box_p)),
+                   grasp_from_cover=int(from_cover is not None),
                    annotated_candidates=sum(c[0] in annotated for c in loose), annotated_precontact=int(f in annotated),
                    **{f"rejected_{k}": v for k, v in rejected.items()})
     return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(solid)}, **numbers)

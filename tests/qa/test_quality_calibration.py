@@ -1,0 +1,71 @@
+"""The quality score is a calibrated probability (egomine.quality, egomine.quality_fit)."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from egomine import quality as q
+from egomine.evaluate import rank_auc
+from egomine.quality_fit import threshold_for
+
+
+def _rows(n: int = 200, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for _ in range(n):
+        right = bool(rng.random() < 0.6)
+        # One informative factor (higher when right), one pure noise factor.
+        f = {"view_agreement": float(np.clip(rng.normal(0.85 if right else 0.45, 0.15), 0.01, 1)),
+             "noise": float(rng.uniform(0.05, 1))}
+        rows.append((f, right))
+    return rows
+
+
+def test_the_fit_learns_which_factor_predicts_right_samples_and_ignores_noise():
+    rows = _rows()
+    cal = q.fit_calibration(rows)
+    assert cal["weights"]["view_agreement"] > 1.0
+    assert abs(cal["weights"]["noise"]) < 0.5 * cal["weights"]["view_agreement"]
+    held_out = _rows(seed=1)
+    scores = [q.quality(f, cal) for f, _ in held_out]
+    assert all(0.0 <= s <= 1.0 for s in scores)
+    assert rank_auc(scores, [r for _, r in held_out]) > 0.9
+    # Calibrated: among samples scored about 0.8, about 80 % are right.
+    s = np.array(scores)
+    y = np.array([r for _, r in held_out])
+    band = (s > 0.65) & (s < 0.95)
+    assert band.sum() > 10 and abs(y[band].mean() - s[band].mean()) < 0.15
+
+
+def test_the_default_threshold_keeps_the_asked_share_of_right_samples():
+    scores = np.linspace(0, 1, 101)
+    right = scores > 0.3
+    t = threshold_for(scores, right, keep=0.9)
+    kept = scores >= t
+    assert kept[right].mean() >= 0.9 and kept[right].mean() < 0.95
+
+
+def test_without_a_calibration_the_geometric_mean_is_used():
+    f = {"a": 0.9, "b": 0.4}
+    assert q.quality(f, calibration={}) == q.geometric_quality(f)
+
+
+# The quality stage's records hold the score computed with the shipped calibration: a new
+# calibration must come with a new stage VERSION, or old stores would keep old scores.
+CALIBRATION_VERSIONS = {
+    "none": 4,
+}
+
+
+def test_a_changed_calibration_comes_with_a_new_quality_stage_version():
+    import stages.quality as stage
+
+    path = q.CALIBRATION_FILE
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16] if path.is_file() else "none"
+    assert CALIBRATION_VERSIONS.get(digest) == stage.VERSION, (
+        f"calibration {digest} shipped with quality VERSION {stage.VERSION}: bump the VERSION and pin the pair")
+    if path.is_file():
+        assert 0.0 <= q.DEFAULT_MIN_QUALITY <= 1.0
+        assert q.DEFAULT_MIN_QUALITY == q.load_calibration()["min_quality"]
