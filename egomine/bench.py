@@ -127,14 +127,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", default=".egomine/bench")
     ap.add_argument("--results", default="bench-results")
-    ap.add_argument("--parts", default="accuracy,backends,grasp,scale",
-                    help="comma list of: accuracy, backends, grasp, scale")
+    ap.add_argument("--parts", default=None,
+                    help="comma list of: accuracy, backends, grasp, scale (default all; accuracy with --quick)")
     ap.add_argument("--device", default="cpu", help="device for the backend benchmark")
     ap.add_argument("--grasp-trials", type=int, default=100)
     ap.add_argument("--real-size", action="store_true", help="backends at real size (SAM ViT-B, DINOv2 ViT-B/14)")
     args = ap.parse_args(argv or [])
-    if args.quick and "--parts" not in (argv or []):
-        args.parts = "accuracy"
+    if args.parts is None:
+        args.parts = "accuracy" if args.quick else "accuracy,backends,grasp,scale"
     videos = args.videos or (4 if args.quick else 10)
     per_video = args.per_video or (3 if args.quick else 5)
     configs = args.configs.split(",") if args.configs else (["default"] if args.quick else list(CONFIGS))
