@@ -21,7 +21,7 @@ from typing import Any
 from egomine.engine.context import DATASET_ITEM, Item, RunContext, StageContext, StageResult, check_item_id
 from egomine.engine.keys import canonical_json, sha256_hex, stage_key
 from egomine.engine.outcome import Outcome, StageSkip, jsonable
-from egomine.engine.recindex import RecordIndex
+from egomine.engine.recindex import RecordIndex, Row, stat_token, token_str
 from egomine.engine.stage import StageSpec, discover, topological_order
 from egomine.engine.store import CorruptObjectError, ResultRecord, Token
 from egomine.errors import EgomineError, ManifestError
@@ -34,8 +34,9 @@ class RunAborted(EgomineError, RuntimeError):
     """--fail-fast stopped the run at a failed item."""
 
 
-# What one stage of one item ended as: (stage, status, reason, cached, key, token of its record file).
-Event = tuple[str, str, "str | None", bool, str, "Token | None"]
+# What one stage of one item ended as: (stage, status, reason, cached, key, token of its record
+# file as "inode:mtime_ns:size", None when unknown).
+Event = tuple[str, str, "str | None", bool, str, "str | None"]
 
 
 @dataclass
@@ -63,7 +64,8 @@ class RunSummary:
     # (stage, item) -> result key and status of this run, for the stages' finalize hooks.
     keys: dict[tuple[str, str], str] = field(default_factory=dict)
     status: dict[tuple[str, str], str] = field(default_factory=dict)
-    tokens: dict[tuple[str, str], Token | None] = field(default_factory=dict)
+    tokens: dict[tuple[str, str], str | None] = field(default_factory=dict)
+    computed: set[tuple[str, str]] = field(default_factory=set)  # (stage, item) written by this run
     targets: list[str] = field(default_factory=list)
     # The dataset stage's record (None if it did not run) and the input-file problems it holds.
     dataset_record: ResultRecord | None = None
@@ -71,11 +73,23 @@ class RunSummary:
     dispatched: int = 0  # items sent to the executor (the others were all cached, checked in the parent)
 
     def merge(self, item_id: str, events: Iterable[Event]) -> None:
-        for stage, status, reason, cached, key, token in events:
-            self.stages[stage].add(status, reason, cached)
-            self.keys[(stage, item_id)] = key
-            self.status[(stage, item_id)] = status
-            self.tokens[(stage, item_id)] = token
+        stages, keys, status, tokens = self.stages, self.keys, self.status, self.tokens
+        for stage, st, reason, cached, key, token in events:
+            t = stages[stage]
+            if st == "ok":
+                t.ok += 1
+            elif st == "skipped":
+                t.skipped += 1
+            else:
+                t.failed += 1
+            t.cached += cached
+            if not cached:
+                self.computed.add((stage, item_id))
+            if reason:
+                t.reasons[reason] += 1
+            keys[(stage, item_id)] = key
+            status[(stage, item_id)] = st
+            tokens[(stage, item_id)] = token
 
     def failed(self) -> list[tuple[str, str]]:
         """(stage, item) of every failed result, in item order; the dataset stage's as (stage, "")."""
@@ -291,54 +305,72 @@ def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
                 if fail_fast:
                     raise RunAborted(f"{name} failed on {item.id}: {rec.message}")
         results[name] = StageResult(run.store, rec)
-        events.append((name, rec.status, rec.reason, cached, key, token))
+        events.append((name, rec.status, rec.reason, cached, key, token_str(token)))
     return events
 
 
-def plan_keys(run: RunContext, index: RecordIndex, item: Item, plan: list[str]) -> list[str]:
-    """The keys of ``plan``'s stages for ``item``, from the record index when it has them under the
-    hash of all they derive from (the plan's key templates, the item, its video's data)."""
+def item_memo(run: RunContext, item: Item, plan: list[str]) -> str:
+    """The hash of all the keys of ``plan`` derive from for ``item``: the plan's key templates,
+    the item, its video's data. Equal memos, equal keys: the record index keeps them under it."""
     if tuple(plan) not in run.plan_ids:
         parts = [run.key_template(n).identity + "<" + ",".join(run.specs[n].inputs) for n in plan]
         run.plan_ids[tuple(plan)] = sha256_hex("|".join(parts).encode())
     video = item.data.get("video_id")
     data = video_data_hash(run, video, item.data.get("participant_id")) if video else ""
-    memo = sha256_hex(f"{run.plan_ids[tuple(plan)]}:{item.id}:{item.hash}:{data}".encode())
-    keys = index.item_keys(memo)
-    if keys is None or len(keys) != len(plan):
-        by_name: dict[str, str] = {}
+    return sha256_hex(f"{run.plan_ids[tuple(plan)]}:{item.id}:{item.hash}:{data}".encode())
+
+
+def item_rows(run: RunContext, index: RecordIndex, item: Item, plan: list[str]) -> tuple[str, list[Row]]:
+    """(memo, rows) of ``item`` for ``plan``: the index's rows when it has them (their tokens not
+    yet checked), else the computed keys with nothing known about their records."""
+    memo = item_memo(run, item, plan)
+    rows = index.rows(memo)
+    if rows is None or len(rows) != len(plan):
+        keys: dict[str, str] = {}
         for name in plan:
-            by_name[name] = item_key(run, run.specs[name], item, by_name)[0]
-        keys = [by_name[n] for n in plan]
-        index.learn_item_keys(memo, keys)
-    return keys
+            keys[name] = item_key(run, run.specs[name], item, keys)[0]
+        rows = [(keys[n], None, None, None) for n in plan]
+    return memo, rows
+
+
+def _current(run: RunContext, name: str, row: Row) -> tuple[Row, bool] | None:
+    """(row as the record file says now, whether it was read from the file), None if there is no record."""
+    key, token, status, reason = row
+    if token is not None and status is not None and stat_token(run.store.records_str, name, key) == token:
+        return row, False
+    rec, tok = run.store.read_record_token(name, key)
+    if rec is None:
+        return None
+    return (key, token_str(tok), rec.status, rec.reason), True
 
 
 def cached_events(run: RunContext, index: RecordIndex, item: Item, plan: list[str],
-                  force: set[str]) -> list[Event] | None:
-    """The item's events if every stage of ``plan`` is a cache hit that stays (checked in this
-    process: the record index, else the record file), or None when something must run."""
+                  force: set[str]) -> tuple[str, list[Event] | None]:
+    """(memo, the item's events) if every stage of ``plan`` is a cache hit that stays, checked in
+    this process (the record index, else the record file); events None when something must run."""
+    memo, rows = item_rows(run, index, item, plan)
     if force.intersection(plan):
-        return None
+        return memo, None
     ok: dict[str, bool] = {}
     events: list[Event] = []
-    for name, key in zip(plan, plan_keys(run, index, item, plan), strict=True):
+    seen: list[Row] = []
+    for name, row in zip(plan, rows, strict=True):
         spec = run.specs[name]
-        hit = index.lookup(name, key)
-        if hit is None:
-            rec, token = run.store.read_record_token(name, key)
-            if rec is None:
-                return None
-            hit = rec.status, rec.reason, token
-            index.learn(name, key, rec.status, rec.reason, token)
-            if not _retry(rec.status, rec.reason, spec, ok):
-                # Read from its file: perhaps written by a run killed before it moved the pointer.
-                run.store.point_latest(name, item.id, key)
-        if hit[0] == "failed" or (hit[1] == "upstream_not_ok" and _retry(hit[0], hit[1], spec, ok)):
-            return None
-        ok[name] = hit[0] == "ok"
-        events.append((name, hit[0], hit[1], True, key, hit[2]))
-    return events
+        cur = _current(run, name, row)
+        if cur is None:
+            return memo, None
+        row, from_file = cur
+        key, token, status, reason = row
+        retry = status == "failed" or (reason == "upstream_not_ok" and _retry(status, reason, spec, ok))
+        if retry:
+            return memo, None
+        if from_file:  # perhaps written by a run killed before it moved the pointer
+            run.store.point_latest(name, item.id, key)
+        ok[name] = status == "ok"
+        events.append((name, status, reason, True, key, token))
+        seen.append(row)
+    index.learn(memo, seen)
+    return memo, events
 
 
 def select_items(items: list[Item], patterns: list[str] | None) -> list[Item]:
@@ -442,11 +474,13 @@ def run_pipeline(
     summary.items = len(chosen)
     index = RecordIndex(run.store).load()
     pending: list[Item] = []
+    memos: dict[str, str] = {}
     if item_stages:
         for it in chosen:
-            events = cached_events(run, index, it, item_stages, forced)
+            memo, events = cached_events(run, index, it, item_stages, forced)
             if events is None:
                 pending.append(it)
+                memos[it.id] = memo
             else:
                 summary.merge(it.id, events)
     summary.dispatched = len(pending)
@@ -460,8 +494,8 @@ def run_pipeline(
                 order = spread(pending, rank, runs)  # concurrent runs on one store start apart
                 for item_id, events in ex.map_items(run, order, item_stages, forced, fail_fast, progress):
                     summary.merge(item_id, events)
-                    for stage, status, reason, _, key, token in events:
-                        index.learn(stage, key, status, reason, token)
+                    if len(events) == len(item_stages):
+                        index.learn(memos[item_id], [(k, t, st, r) for _, st, r, _, k, t in events])
     finally:
         index.flush()  # what this run learned, also when it stops early
     for attempt in range(len(chosen) + 1):
@@ -480,20 +514,6 @@ def run_pipeline(
     return summary
 
 
-def current_record(run: RunContext, index: RecordIndex, stage: str,
-                   key: str) -> tuple[str, str | None, Token | None] | None:
-    """(status, reason, file token) of the record ``stage/key`` from the index, else from its file;
-    None if missing."""
-    hit = index.lookup(stage, key)
-    if hit is None:
-        rec, token = run.store.read_record_token(stage, key)
-        if rec is None:
-            return None
-        hit = rec.status, rec.reason, token
-        index.learn(stage, key, rec.status, rec.reason, token)
-    return hit
-
-
 def _finalize(run: RunContext, index: RecordIndex, item_stages: list[str], all_items: list[Item],
               summary: RunSummary) -> None:
     """Call each stage's finalize with every item's current record of it, whatever ``--items``
@@ -503,26 +523,23 @@ def _finalize(run: RunContext, index: RecordIndex, item_stages: list[str], all_i
         spec = run.specs[name]
         if spec.finalize is None:
             continue
-        # item, key, status (None: no record), token of the record file (a rewrite changes it)
-        current: list[tuple[Item, str, str | None, Token | None]] = []
+        # item, key, status (None: no record), token of the record file
+        current: list[tuple[Item, str, str | None, str | None]] = []
+        pos = item_stages.index(name)
         for it in all_items:
             key = summary.keys.get((name, it.id))
             if key is not None:
                 current.append((it, key, summary.status[(name, it.id)], summary.tokens.get((name, it.id))))
                 continue
-            keys: dict[str, str] = {}
-            for stage in item_stages:
-                keys[stage] = item_key(run, run.specs[stage], it, keys)[0]
-                if stage == name:
-                    break
-            hit = current_record(run, index, name, keys[name])
-            current.append((it, keys[name], hit[0] if hit else None, hit[2] if hit else None))
-        memo = sha256_hex(canonical_json({
-            "stage": name, "version": spec.version, "params": dict(run.params(name)),
-            "backends": run.backend_identities(name), "manifest": run.manifest.name,
-            "records": [[it.id, key, status, token] for it, key, status, token in current]}))
+            _, rows = item_rows(run, index, it, item_stages)  # an item --items left out
+            cur = _current(run, name, rows[pos])
+            current.append((it, rows[pos][0], cur[0][2] if cur else None, cur[0][1] if cur else None))
+        memo = sha256_hex(json.dumps({
+            "stage": run.key_template(name).identity, "manifest": run.manifest.name,
+            "records": [[it.id, key, status] for it, key, status, _ in current]}).encode())
         memo_path = run.store.root / "index" / "finalize" / f"{name}.{run.manifest.name}.json"
-        if _memo_matches(run, memo_path, memo):
+        rewritten = any((name, it.id) in summary.computed for it in all_items)  # e.g. --force
+        if not rewritten and _memo_matches(run, memo_path, memo):
             continue
         records = [(it, run.store.read_record(name, key) if status is not None else None)
                    for it, key, status, _ in current]

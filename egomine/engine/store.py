@@ -142,6 +142,7 @@ class Store:
             raise StoreError(f"{self.root}: the store path is a file, not a folder (set `store:` in the manifest)")
         self.objects = self.root / "objects"
         self.records = self.root / "records"
+        self.records_str = str(self.records)
         self.latest_dir = self.root / "latest"
         self.shards = self.root / "shards"
         self.index_dir = self.root / "index" / "records"

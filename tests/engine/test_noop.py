@@ -10,7 +10,6 @@ import stat
 import pytest
 
 from egomine.engine import executors, runner
-from egomine.engine.recindex import RecordIndex
 from egomine.engine.store import Store, atomic_write
 from tests.engine import toy_stages
 from tests.engine.test_engine import SPECS, manifest, run
@@ -63,12 +62,10 @@ def test_a_record_changed_after_it_was_indexed_is_read_again(tmp_path):
 def test_failed_results_are_never_taken_from_the_index(tmp_path):
     m = manifest(tmp_path, {"double": {"fail_value": 2}})
     run(m)
-    index = RecordIndex(Store(m.store_path)).load()
-    st = Store(m.store_path)
-    assert index.lookup("double", st.latest_key("double", "it2")) is None
-    assert index.lookup("double", st.latest_key("double", "it1"))[:2] == ("ok", None)
-    run(m)
-    assert ("double", "it2") in toy_stages.CALLS  # retried, as without the index
+    assert list((m.store_path / "index" / "records").glob("seg-*"))
+    again = run(m)
+    assert toy_stages.CALLS == [("double", "it2")] and again.dispatched == 1  # retried, as without the index
+    assert again.stages["double"].failed == 1 and again.stages["total"].cached == 4
 
 
 def test_segments_are_merged_past_the_limit(tmp_path, monkeypatch):
