@@ -354,12 +354,14 @@ def cached_events(run: RunContext, index: RecordIndex, item: Item, plan: list[st
     ok: dict[str, bool] = {}
     events: list[Event] = []
     seen: list[Row] = []
+    learned = False
     for name, row in zip(plan, rows, strict=True):
         spec = run.specs[name]
         cur = _current(run, name, row)
         if cur is None:
             return memo, None
         row, from_file = cur
+        learned |= from_file
         key, token, status, reason = row
         retry = status == "failed" or (reason == "upstream_not_ok" and _retry(status, reason, spec, ok))
         if retry:
@@ -369,7 +371,8 @@ def cached_events(run: RunContext, index: RecordIndex, item: Item, plan: list[st
         ok[name] = status == "ok"
         events.append((name, status, reason, True, key, token))
         seen.append(row)
-    index.learn(memo, seen)
+    if learned:
+        index.learn(memo, seen)
     return memo, events
 
 
