@@ -60,7 +60,8 @@ Presets (``egomine.synth.presets``; knobs of ``Preset``):
                 handle, fingers across the loop; handles and loops 3.5-4.5 px wide in the image; head
                 jerks (1.5-3 degrees in ~0.1 s, mostly turned back) with their motion blur; per-scene
                 worktop style (wood, tiles, stone, plain), wall (cupboards, window), static light field,
-                vignette, colour cast, skin tone, hand shadow and tool sizes (0.8-1.25x); the used tool
+                vignette, colour cast, skin tone, hand shadow and tool sizes (0.8-1.25x); clutter (bowls,
+                tea towels the tool may lie on, peel scraps besides plates, sponges, boxes); the used tool
                 is put down again; EPIC-style narrations: ``take mug``, ``cut onion`` (the use names only
                 its target), ``put down knife``, sometimes ``open fridge`` between, class ids from the
                 class files (which gain tap, cupboard, drawer, hand, fridge, wash, close). Take windows

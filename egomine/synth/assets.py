@@ -195,6 +195,33 @@ def make_object(noun: str, rng: np.random.Generator) -> Sprite:
         bgr, lab = _canvas(64, 48)
         _fill(bgr, lab, lambda m: cv2.rectangle(m, (1, 1), (62, 46), 255, -1), _rand_colour(rng), BODY)
         cv2.putText(bgr, "OAT", (6, 32), cv2.FONT_HERSHEY_SIMPLEX, 0.6, _rand_colour(rng), 2)
+    elif noun == "bowl":
+        r = int(rng.integers(26, 38))
+        bgr, lab = _canvas(2 * r + 2, 2 * r + 2)
+        col = _rand_colour(rng, 60, 240)
+        _fill(bgr, lab, lambda m: cv2.circle(m, (r, r), r, 255, -1), col, BODY)
+        cv2.circle(bgr, (r, r), r - 4, tuple(int(c * 0.75) for c in col), -1)
+        cv2.circle(bgr, (r + 3, r - 3), r // 3, tuple(min(255, int(c * 1.1)) for c in col), -1)  # a highlight
+    elif noun == "cloth":  # a tea towel: large, soft, folded, striped or plain
+        w, h = int(rng.integers(90, 140)), int(rng.integers(60, 100))
+        bgr, lab = _canvas(w, h)
+        col = np.array(_rand_colour(rng, 60, 235), np.float32)
+        pts = np.array([[2, int(rng.integers(2, 12))], [w - 3, 2], [w - int(rng.integers(3, 15)), h - 3],
+                        [int(rng.integers(2, 12)), h - 3]], np.int32)
+        _fill(bgr, lab, lambda m: cv2.fillPoly(m, [pts], 255), tuple(int(c) for c in col), BODY)
+        if rng.random() < 0.5:
+            stripe = tuple(int(c * 0.6) for c in col)
+            for y in range(8, h, int(rng.integers(10, 20))):
+                bgr[y:y + 3][lab[y:y + 3] > 0] = stripe
+        folds = cv2.GaussianBlur(rng.normal(0, 1, (h, w)).astype(np.float32), (0, 0), 6) * 6
+        bgr = np.clip(bgr * (1 + 0.25 * folds[..., None]), 0, 255).astype(np.uint8)
+    elif noun == "peel":  # scraps of vegetable peel
+        bgr, lab = _canvas(40, 30)
+        col = ((60, 150, 200), (40, 110, 60), (150, 200, 230))[int(rng.integers(3))]
+        for _ in range(int(rng.integers(2, 5))):
+            c = (int(rng.integers(6, 34)), int(rng.integers(6, 24)))
+            _fill(bgr, lab, lambda m, c=c: cv2.ellipse(m, c, (int(rng.integers(3, 8)), int(rng.integers(2, 4))),
+                                                       float(rng.uniform(0, 180)), 0, 360, 255, -1), col, BODY)
     else:
         raise ValueError(f"no synthetic object called {noun!r}")
     return Sprite(noun, _shade(bgr, rng, 0.05), lab, (bgr.shape[1] / 2, bgr.shape[0] / 2),
@@ -202,6 +229,7 @@ def make_object(noun: str, rng: np.random.Generator) -> Sprite:
 
 
 DISTRACTORS = ("plate", "sponge", "container")
+WILD_DISTRACTORS = ("plate", "sponge", "container", "bowl", "cloth", "peel", "peel")
 
 
 # ---------------------------------------------------------------- the `wild` preset's assets

@@ -262,9 +262,10 @@ def _epic_rows(seg: Segment, rng: np.random.Generator, vid: str, pid: str, nidx:
     if c2 is None:
         return rows, None
     use_start = (c2 - 1) / F - rng.uniform(0.0, 0.25)
-    if rng.random() < 0.5:
+    lo, hi = t0 + seg.t_lift, use_start - 0.3  # an unrelated action fits between the lift and the use
+    if rng.random() < 0.5 and hi > lo:
         v, vc, n = OTHER_ACTIONS[int(rng.integers(len(OTHER_ACTIONS)))]
-        a = rng.uniform(t0 + seg.t_lift, use_start - 0.3)
+        a = rng.uniform(lo, hi)
         rows.append(_narration(f"{vid}_{nidx + len(rows)}", vid, pid, a, a + rng.uniform(0.3, 0.8),
                                f"{v} {n}", v, vc, [n]))
     use_id = f"{vid}_{nidx + len(rows)}"

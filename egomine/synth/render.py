@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -109,22 +110,36 @@ def hand_parts(h: HandPose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def cast_shadow(canvas: np.ndarray, mask: np.ndarray, offset: tuple[int, int], strength: float) -> None:
     """Darken ``canvas`` under ``mask`` shifted by ``offset`` px and softened (a hand's shadow), in place."""
-    M = np.float32([[1, 0, offset[0]], [0, 1, offset[1]]])
-    m = cv2.warpAffine(mask, M, SIZE).astype(np.float32) / 255.0
+    x, y, w, h = cv2.boundingRect(mask)
+    if w == 0:
+        return
+    pad = 16  # the blur's reach (about 3 sigma)
+    x0, y0 = max(0, x + offset[0] - pad), max(0, y + offset[1] - pad)
+    x1, y1 = min(WIDTH, x + w + offset[0] + pad), min(HEIGHT, y + h + offset[1] + pad)
+    if x1 <= x0 or y1 <= y0:
+        return
+    M = np.float32([[1, 0, offset[0] - x0], [0, 1, offset[1] - y0]])
+    m = cv2.warpAffine(mask, M, (x1 - x0, y1 - y0)).astype(np.float32) / 255.0
     m = cv2.GaussianBlur(m, (0, 0), 5.0)
-    canvas *= (1.0 - strength * m)[..., None]
+    canvas[y0:y1, x0:x1] *= (1.0 - strength * m)[..., None]
+
+
+@lru_cache(maxsize=64)
+def _vignette_map(strength: float, cast: tuple[float, float, float]) -> np.ndarray:
+    x = np.linspace(-1, 1, WIDTH, dtype=np.float32)[None, :]
+    y = np.linspace(-1, 1, HEIGHT, dtype=np.float32)[:, None]
+    v = 1.0 - strength * (x * x + y * y) / 2
+    return (v[..., None] * np.asarray(cast, np.float32)).astype(np.float32)
 
 
 def vignette(canvas: np.ndarray, strength: float, cast: tuple[float, float, float], saturation: float = 1.0) -> None:
     """Lens vignetting (darker corners), a colour cast (white balance) and a camera's muted colours
     (``saturation`` < 1 blends towards grey), in place."""
-    x = np.linspace(-1, 1, WIDTH, dtype=np.float32)[None, :]
-    y = np.linspace(-1, 1, HEIGHT, dtype=np.float32)[:, None]
-    v = 1.0 - strength * (x * x + y * y) / 2
     if saturation != 1.0:
-        grey = canvas.mean(axis=2, keepdims=True)
-        canvas -= (1.0 - saturation) * (canvas - grey)
-    canvas *= v[..., None] * np.asarray(cast, np.float32)
+        grey = cv2.cvtColor(canvas, cv2.COLOR_BGR2GRAY)[..., None]
+        canvas *= saturation
+        canvas += (1.0 - saturation) * grey
+    canvas *= _vignette_map(float(strength), tuple(float(c) for c in cast))
 
 
 def paint_skin(canvas: np.ndarray, mask: np.ndarray, skin: tuple[int, int, int]) -> None:

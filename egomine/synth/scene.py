@@ -17,6 +17,7 @@ from egomine.synth.assets import (
     FUNCTIONAL,
     GRASP,
     SPRITE_M_PER_PX,
+    WILD_DISTRACTORS,
     Sprite,
     board_texture,
     make_object,
@@ -459,12 +460,16 @@ def sample_segment(rng: np.random.Generator, preset: Preset, tool: str, with_too
 
     distractors = []
     avoid = [(tool_rest, 0.15), (board_c, 0.17), (tray_c, 0.16)] + ([(target_centre, 0.1)] if target_centre is not None else [])
+    names = WILD_DISTRACTORS if varied else DISTRACTORS
     for k in range(preset.distractors):
-        sprite = make_object(DISTRACTORS[int(rng.integers(len(DISTRACTORS)))], rng)
+        sprite = make_object(names[int(rng.integers(len(names)))], rng)
         for _ in range(30):  # rejection sampling of a free spot
             c = np.array([rng.uniform(-0.4, 0.4), rng.uniform(0.0, 0.45), 0.0])
             if all(np.linalg.norm(c[:2] - a[:2]) > r for a, r in avoid):
                 break
+        if varied and sprite.noun == "cloth" and rng.random() < 0.5:  # the tool lies partly on the towel
+            ang = rng.uniform(0, 2 * np.pi)
+            c = tool_rest + rng.uniform(0.06, 0.1) * np.array([np.cos(ang), np.sin(ang), 0.0])
         avoid.append((c, 0.09))
         vel = np.zeros(3)
         if k == 0 and preset.slide_speed_mps > 0:
