@@ -5,7 +5,9 @@ with the anchor configuration of the public release (SIFT, ratio 0.7, RANSAC at 
 matching frame, no cross-checks) and with pycolmap's LO-RANSAC, and prints one table per preset.
 Beside the per-interaction numbers it scores every shard sample as a trainer reads it (label map
 un-cropped, compared with the truth at the sample's own frame; egomine.evaluate). ``--quick`` (4
-videos x 3 interactions, default configuration only) is for fast iteration. Results also go to
+videos x 3 interactions, default configuration only, data and stores under ``<out>/quick``) is for
+fast iteration. Generated data is reused while ``<out>/data-<preset>`` exists: delete it after
+changing the generator. Results also go to
 ``bench-results/bench.json`` (with one row per shard sample) and ``bench-results/bench.md``.
 """
 
