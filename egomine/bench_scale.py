@@ -296,7 +296,8 @@ def _has_ray() -> bool:
 
 
 def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_copies: int = 4,
-                    noop_copies: int = 333, ray: bool = True, kills: int = 50, seed: int = 0) -> dict:
+                    noop_copies: int = 333, ray: bool = True, kills: int = 50, seed: int = 0,
+                    noop_items: int = 10000) -> dict:
     """Measure no-op re-runs, throughput, memory vs items and kill/resume; returns the numbers."""
     from egomine.synth import generate
 
@@ -343,6 +344,8 @@ def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_cop
         ok_rerun = _child(out / f"x{copies}", out / f"store-x{copies}", "local", 1)
         res["noop"]["real_items"] = {"items": ok_rerun["items"], "run_s": ok_rerun["run_s"],
                                      "executed": ok_rerun["executed"]}
+        if noop_items:
+            res["noop_big"] = noop_bench(out / "noop-big", n_items=noop_items, seed=seed)
         if kills:
             res["crash"] = kill_and_resume(base, out / "crash", kills=kills, seed=seed)
         return res
@@ -395,8 +398,8 @@ def main(argv: list[str] | None = None) -> int:
         res = noop_bench(Path(a.out) / "noop" if a.out else None, n_items=a.noop_items)
         print(json.dumps(res, indent=1))
         return 0
-    res = run_scale_bench(Path(a.out) if a.out else None, copies=a.copies, ray=not a.no_ray, kills=a.kills)
-    res["noop_big"] = noop_bench(Path(a.out) / "noop" if a.out else None, n_items=a.noop_items)
+    res = run_scale_bench(Path(a.out) if a.out else None, copies=a.copies, ray=not a.no_ray, kills=a.kills,
+                          noop_items=a.noop_items)
     results = Path(a.results)
     results.mkdir(parents=True, exist_ok=True)
     (results / "scale.json").write_text(json.dumps(res, indent=1))

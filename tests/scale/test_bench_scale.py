@@ -31,9 +31,11 @@ def test_format_scale_names_every_measurement():
     res = {"memory": {"x1": {"items": 3, "peak_rss_mb": 100.0, "run_s": 5.0},
                       "x10": {"items": 30, "peak_rss_mb": 101.0, "run_s": 50.0}, "growth": 1.01},
            "throughput": {"local-1": {"items": 12, "run_s": 20.0, "items_per_min": 36.0}},
-           "noop": {"items": 999, "run_s": 3.0, "fixed_s": 1.0, "s_per_1000_items": 2.0}}
+           "noop": {"items": 999, "run_s": 3.0, "fixed_s": 1.0, "s_per_1000_items": 2.0},
+           "noop_big": {"items": 10002, "run_s": 0.9, "cli_s": 1.4, "first_rerun_s": 11.6}}
     text = format_scale(res)
-    for word in ("peak RSS", "x1.01", "local-1", "36.0 items/min", "per 1,000 cached items"):
+    for word in ("peak RSS", "x1.01", "local-1", "36.0 items/min", "per 1,000 cached items",
+                 "10,002 cached items", "0.9 s in-process"):
         assert word in text
 
 
