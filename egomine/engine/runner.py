@@ -398,7 +398,9 @@ def validate_stage_config(run: RunContext) -> None:
             for cap in run.specs[name].backends:
                 check_backend_config(cap, run.backend_spec(name, cap))
         except BackendError as e:
-            raise EgomineError(f"{run.manifest.path}: {e}") from None
+            if run.manifest.path is None:
+                raise
+            raise BackendError(f"{run.manifest.path}: {e}") from None  # the file as well as the field
 
 
 def check_backend_config(capability: str, spec: Any) -> None:
