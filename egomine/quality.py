@@ -94,10 +94,13 @@ def quality(f: dict[str, float], calibration: dict | None = None) -> float:
     if not f:
         return 0.0
     cal = load_calibration() if calibration is None else calibration
-    if cal:
+    if not cal:
+        return geometric_quality(f)
+    if "slope" in cal:  # a logistic of the geometric mean's logarithm (two parameters: cannot overfit)
+        z = cal["bias"] + cal["slope"] * math.log(max(FLOOR, geometric_quality(f)))
+    else:
         z = cal["bias"] + sum(w * math.log(max(FLOOR, f.get(k, NEUTRAL))) for k, w in cal["weights"].items())
-        return round(1.0 / (1.0 + math.exp(-max(-50.0, min(50.0, z)))), 4)
-    return geometric_quality(f)
+    return round(1.0 / (1.0 + math.exp(-max(-50.0, min(50.0, z)))), 4)
 
 
 def geometric_quality(f: dict[str, float]) -> float:
@@ -121,11 +124,18 @@ def load_calibration() -> dict | None:
         return None
 
 
-def fit_calibration(rows: list[tuple[dict[str, float], bool]], l2: float = 1.0, iters: int = 50) -> dict:
-    """L2-regularised logistic regression of "right" on the log factors (Newton steps; numpy only).
-    ``rows``: (factors, right) per sample. Returns {"bias", "weights", "n", "n_right"}."""
+def fit_calibration(rows: list[tuple[dict[str, float], bool]], l2: float = 1.0, iters: int = 50,
+                    per_factor: bool = False) -> dict:
+    """L2-regularised logistic regression of "right" (Newton steps; numpy only). ``rows``: (factors,
+    right) per sample. By default on the log of the geometric mean alone, {"bias", "slope"}: fitted
+    per factor ({"bias", "weights"}, ``per_factor``) on a few dozen samples it ranked the samples of
+    a preset left out of the fit worse than the plain mean (egomine.quality_fit)."""
     import numpy as np
 
+    if not per_factor:
+        g = [({"geometric": geometric_quality(f)}, r) for f, r in rows]
+        cal = fit_calibration(g, l2=l2, iters=iters, per_factor=True)
+        return {"bias": cal["bias"], "slope": cal["weights"]["geometric"], "n": cal["n"], "n_right": cal["n_right"]}
     names = sorted({k for f, _ in rows for k in f})
     X = np.array([[math.log(max(FLOOR, f.get(k, NEUTRAL))) for k in names] for f, _ in rows], np.float64)
     y = np.array([float(r) for _, r in rows])

@@ -77,10 +77,15 @@ def main(argv: list[str] | None = None) -> int:
     cal["min_quality"] = threshold_for(scores, right, args.keep)
     cal["fitted_on"] = {"presets": args.presets, "videos": args.videos, "per_video": args.per_video,
                         "seed": args.seed}
+    from egomine.evaluate import rank_auc
+
     kept = scores >= cal["min_quality"]
+    presets = np.array([r["preset"] for r in rows])
     report = {"samples": len(rows), "right": int(right.sum()), "min_quality": cal["min_quality"],
               "right_kept": float(kept[right].mean()) if right.any() else None,
-              "wrong_dropped": float((~kept[~right]).mean()) if (~right).any() else None}
+              "wrong_dropped": float((~kept[~right]).mean()) if (~right).any() else None,
+              "auc": rank_auc(scores, right),
+              "auc_per_preset": {p: rank_auc(scores[presets == p], right[presets == p]) for p in sorted(set(presets))}}
     print(json.dumps({"calibration": cal, "on_its_own_samples": report}, indent=1))
     if args.write:
         CALIBRATION_FILE.write_text(json.dumps(cal, indent=1, sort_keys=True) + "\n")

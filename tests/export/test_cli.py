@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from egomine.cli import main
+from egomine.quality import DEFAULT_MIN_QUALITY
 
 
 def test_export_then_train_holds_out_the_export_test_items(tmp_path: Path, demo_manifest: Path, monkeypatch,
@@ -17,7 +18,7 @@ def test_export_then_train_holds_out_the_export_test_items(tmp_path: Path, demo_
                  "--test-fraction", "0.3"]) == 0
     doc = json.loads((out / "export.json").read_text())
     test_ids = set(doc["split"]["test_ids"])
-    assert doc["split"]["by"] == "object" and test_ids and doc["provenance"]["filters"]["min_quality"] == 0.0
+    assert doc["split"]["by"] == "object" and test_ids and doc["provenance"]["filters"]["min_quality"] == DEFAULT_MIN_QUALITY
     assert "python train.py --data_root" in capsys.readouterr().out
 
     import egomine.train as train_pkg

@@ -25,7 +25,7 @@ def _rows(n: int = 200, seed: int = 0):
 
 def test_the_fit_learns_which_factor_predicts_right_samples_and_ignores_noise():
     rows = _rows()
-    cal = q.fit_calibration(rows)
+    cal = q.fit_calibration(rows, per_factor=True)
     assert cal["weights"]["view_agreement"] > 1.0
     assert abs(cal["weights"]["noise"]) < 0.5 * cal["weights"]["view_agreement"]
     held_out = _rows(seed=1)
@@ -37,6 +37,13 @@ def test_the_fit_learns_which_factor_predicts_right_samples_and_ignores_noise():
     y = np.array([r for _, r in held_out])
     band = (s > 0.65) & (s < 0.95)
     assert band.sum() > 10 and abs(y[band].mean() - s[band].mean()) < 0.15
+
+
+def test_the_default_calibration_is_monotone_in_the_geometric_mean():
+    cal = q.fit_calibration(_rows())
+    assert set(cal) >= {"bias", "slope"} and cal["slope"] > 0
+    lo, hi = {"view_agreement": 0.3, "noise": 0.5}, {"view_agreement": 0.9, "noise": 0.5}
+    assert q.quality(hi, cal) > q.quality(lo, cal)
 
 
 def test_the_default_threshold_keeps_the_asked_share_of_right_samples():
@@ -56,6 +63,7 @@ def test_without_a_calibration_the_geometric_mean_is_used():
 # calibration must come with a new stage VERSION, or old stores would keep old scores.
 CALIBRATION_VERSIONS = {
     "none": 4,
+    "93cab107735369e8": 5,  # fitted by egomine.quality_fit, seed 11, easy/hard/wild 6 x 4
 }
 
 

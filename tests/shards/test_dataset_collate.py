@@ -23,14 +23,14 @@ def test_default_collate_batches_resized_items(tmp_path: Path) -> None:
                 "narrations": {"take": f"n{k}", "use": None}}  # shards before v3 stored None here
         samples.append(encode_sample(f"s{k}", meta, img, make_label_map(img.shape[:2], masks), depth))
     index = write_indexed_shards(samples, tmp_path / "shards")
-    ds = ShardDataset(index, resize=32)
+    ds = ShardDataset(index, resize=32, min_quality=None)
     batch = next(iter(DataLoader(ds, batch_size=3)))  # torch's default collate
     assert batch["image"].shape == (3, 3, 32, 32) and batch["label"].shape == (3, 32, 32)
     assert batch["label"].dtype == torch.int64 and batch["depth"].shape == (3, 1, 32, 32)
     assert batch["meta"]["sample_id"] == [s.sample_id for s in samples]
     assert [list(x) for x in zip(*batch["meta"]["affordances"], strict=True)] == [s.affordances for s in samples]
     with pytest.raises(ValueError, match="resize"):
-        ShardDataset(index, resize=32, augment=True)
+        ShardDataset(index, resize=32, augment=True, min_quality=None)
 
 
 def test_meta_has_no_none_and_full_metadata_stays_reachable(tmp_path: Path) -> None:
@@ -40,7 +40,7 @@ def test_meta_has_no_none_and_full_metadata_stays_reachable(tmp_path: Path) -> N
     assert safe["narrations"] == {"take": "n1", "use": ""} and "points" not in safe
     assert safe["depth_source"] == "" and safe["frames"] == {"contact": 101, "precontact": 91}
     index = write_indexed_shards([s, make_sample(2)], tmp_path / "shards")
-    ds = ShardDataset(index, augment=True)  # augmented items are one size already
+    ds = ShardDataset(index, augment=True, min_quality=None)  # augmented items are one size already
     batch = next(iter(DataLoader(ds, batch_size=2)))
     assert batch["meta"]["frames"]["contact"].tolist() == [101, 102]
     assert ds.metadata(0)["points"] == s.meta["points"]

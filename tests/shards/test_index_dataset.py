@@ -48,7 +48,7 @@ def test_bad_index_file_is_an_input_error(tmp_path: Path) -> None:
 
 def test_dataset_yields_what_the_shards_hold(run: tuple[Path, list]) -> None:
     path, samples = run
-    ds = ShardDataset(path)
+    ds = ShardDataset(path, min_quality=None)
     assert len(ds) == len(samples)
     for i, s in enumerate(samples):
         item = ds[i]
@@ -65,16 +65,16 @@ def test_dataset_yields_what_the_shards_hold(run: tuple[Path, list]) -> None:
 
 def test_filters(run: tuple[Path, list]) -> None:
     path, samples = run
-    knives = ShardDataset(path, nouns={"knife"})
+    knives = ShardDataset(path, nouns={"knife"}, min_quality=None)
     assert knives.sample_ids == [s.sample_id for s in samples if s.meta["noun"] == "knife"]
-    scoop = ShardDataset(path, affordances={"scoop"})
+    scoop = ShardDataset(path, affordances={"scoop"}, min_quality=None)
     assert scoop.sample_ids == [s.sample_id for s in samples if "scoop" in s.meta["affordances"]]
     good = ShardDataset(path, min_quality=0.5)
     assert good.sample_ids == [s.sample_id for s in samples if s.meta["quality"] >= 0.5]
     assert 0 < len(good) < len(samples)
     some = {samples[0].sample_id, samples[3].sample_id}
-    assert ShardDataset(path, include=some, exclude={samples[3].sample_id}).sample_ids == [samples[0].sample_id]
-    sized = ShardDataset(path, nouns={"spoon"}, size=7)
+    assert ShardDataset(path, include=some, exclude={samples[3].sample_id}, min_quality=None).sample_ids == [samples[0].sample_id]
+    sized = ShardDataset(path, nouns={"spoon"}, size=7, min_quality=None)
     assert len(sized) == 7 and {sized[i]["meta"]["noun"] for i in range(7)} == {"spoon"}
 
 
@@ -88,7 +88,7 @@ def _marked_agreement(item: dict) -> tuple[float, float]:
 
 def test_augmentation_keeps_image_label_and_depth_aligned(run: tuple[Path, list]) -> None:
     path, _ = run
-    ds = ShardDataset(path, augment=True, seed=3)
+    ds = ShardDataset(path, augment=True, seed=3, min_quality=None)
     flips = set()
     for i in range(len(ds)):
         item = ds[i]
@@ -106,7 +106,7 @@ def test_augmentation_keeps_image_label_and_depth_aligned(run: tuple[Path, list]
         flips.add((xs.mean() > xb.mean(), ys.mean() > yb.mean()))  # handle right of / below blade
     assert len(flips) > 1  # the draws actually flip
     # deterministic per (seed, epoch, index), and the epoch changes the draw
-    assert torch.equal(ds[2]["label"], ShardDataset(path, augment=True, seed=3)[2]["label"])
+    assert torch.equal(ds[2]["label"], ShardDataset(path, augment=True, seed=3, min_quality=None)[2]["label"])
     labels0 = [ds[i]["label"] for i in range(len(ds))]
     ds.set_epoch(1)
     assert any(not torch.equal(a, ds[i]["label"]) for i, a in enumerate(labels0))
@@ -114,7 +114,7 @@ def test_augmentation_keeps_image_label_and_depth_aligned(run: tuple[Path, list]
 
 def test_dataloader_with_two_workers(run: tuple[Path, list]) -> None:
     path, samples = run
-    ds = ShardDataset(path, augment=True, seed=1)
+    ds = ShardDataset(path, augment=True, seed=1, min_quality=None)
     ds.index.open_sample(samples[0].sample_id)  # an open reader in the parent must not break workers
     loader = DataLoader(ds, batch_size=3, num_workers=2, collate_fn=collate)
     seen = []
