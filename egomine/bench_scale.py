@@ -189,7 +189,8 @@ def build_cached_store(base: Path, out: Path, n_items: int, seed: int = 0) -> tu
     records under the copies' own keys (the same objects), written without fsync: building 10,000
     items takes seconds, not the hours mining them would."""
     from egomine.engine.context import RunContext
-    from egomine.engine.runner import item_key, items_from, key_material, plan_for, run_pipeline
+    from egomine.engine.itemkeys import item_key, key_material
+    from egomine.engine.runner import items_from, plan_for, run_pipeline
     from egomine.engine.stage import discover
     from egomine.manifest import load_manifest
 

@@ -164,8 +164,8 @@ def cmd_synth(args) -> int:
 
 def cmd_check(args) -> int:
     from egomine.engine.context import RunContext
-    from egomine.engine.runner import validate_stage_config
     from egomine.engine.stage import discover
+    from egomine.engine.validate import validate_stage_config
     from egomine.io.dataset import Dataset
 
     m = _manifest(args)

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from egomine.engine.context import Item, RunContext, StageResult
-from egomine.engine.runner import item_key, items_from, run_dataset_stage
+from egomine.engine.itemkeys import item_key
+from egomine.engine.runner import items_from, run_dataset_stage
 from egomine.engine.stage import StageSpec, discover, topological_order
 from egomine.manifest import Manifest
 

@@ -16,15 +16,16 @@ from collections import Counter, defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from egomine.engine.context import DATASET_ITEM, Item, RunContext, StageContext, StageResult, check_item_id
-from egomine.engine.keys import canonical_json, sha256_hex, stage_key
+from egomine.engine.itemkeys import _key, dataset_fingerprint, item_key, item_rows, key_material
+from egomine.engine.keys import sha256_hex
 from egomine.engine.outcome import Outcome, StageSkip, jsonable
 from egomine.engine.recindex import RecordIndex, Row, stat_token, token_str
 from egomine.engine.stage import StageSpec, discover, topological_order
 from egomine.engine.store import CorruptObjectError, ResultRecord, Token
-from egomine.errors import EgomineError, ManifestError
+from egomine.engine.validate import validate_stage_config
+from egomine.errors import EgomineError
 from egomine.manifest import Manifest
 
 log = logging.getLogger(__name__)
@@ -108,68 +109,6 @@ class RunSummary:
     @property
     def executed(self) -> int:
         return sum(t.ok + t.skipped + t.failed - t.cached for t in self.stages.values())
-
-
-# -- keys ------------------------------------------------------------------------------------
-def _file_fingerprint(path: Path) -> str:
-    return sha256_hex(path.read_bytes()) if path.is_file() else "missing"
-
-
-def dataset_fingerprint(run: RunContext) -> dict[str, str]:
-    """Content hashes of the annotation files the dataset stage reads."""
-    cfg = run.manifest.dataset
-    root = run.manifest.dataset_root
-    files = list(cfg.narrations) + [f for f in (cfg.verb_classes, cfg.noun_classes, cfg.video_info, cfg.fho) if f]
-    return {f: _file_fingerprint(root / f) for f in files}
-
-
-def key_material(run: RunContext, spec: StageSpec, item_id: str, upstream: dict[str, str]) -> dict[str, Any]:
-    return {
-        "stage": spec.name,
-        "version": spec.version,
-        "params": dict(run.params(spec.name)),
-        "backends": run.backend_identities(spec.name),
-        "item": item_id,
-        "upstream": upstream,
-    }
-
-
-def _key(m: dict[str, Any]) -> str:
-    return stage_key(m["stage"], m["version"], m["params"], m["backends"], m["item"], m["upstream"])
-
-
-def video_data_hash(run: RunContext, video: str, participant: str | None = None) -> str:
-    """The hash of a video's data and how the dataset reads it (thresholds, sources), not where it
-    lies; computed once per video and run context."""
-    if video not in run.data_hashes:
-        if participant and hasattr(run.dataset, "know_participant"):
-            # The item knows its participant folder: finding it needs no read of the narrations.
-            run.dataset.know_participant(video, participant)
-        cfg = run.manifest.dataset.model_dump(exclude={"root"})
-        try:
-            files = run.dataset.fingerprint(video)
-        except EgomineError as e:
-            # An unreadable video fails its items (the stage meets the same error), not the whole run.
-            files = {"unreadable": type(e).__name__}
-        run.data_hashes[video] = sha256_hex(canonical_json({"files": files, "config": cfg}))
-    return run.data_hashes[video]
-
-
-def item_upstream(run: RunContext, spec: StageSpec, item: Item, keys: dict[str, str]) -> dict[str, str]:
-    up = {"item": item.hash}
-    video = item.data.get("video_id")
-    if video:
-        up["data"] = video_data_hash(run, video, item.data.get("participant_id"))
-    for name in spec.inputs:
-        up[name] = keys[name]
-    return up
-
-
-def item_key(run: RunContext, spec: StageSpec, item: Item, keys: dict[str, str]) -> tuple[str, dict[str, str]]:
-    """The key of ``spec`` for ``item`` given its upstream keys, and the upstream part of it."""
-    up = item_upstream(run, spec, item, keys)
-    # Item ids are checked (check_item_id), stage names are identifiers, the values hex digests.
-    return run.key_template(spec.name).key_plain(item.id, up), up
 
 
 # -- executing one stage -----------------------------------------------------------------------
@@ -309,30 +248,6 @@ def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
     return events
 
 
-def item_memo(run: RunContext, item: Item, plan: list[str]) -> str:
-    """The hash of all the keys of ``plan`` derive from for ``item``: the plan's key templates,
-    the item, its video's data. Equal memos, equal keys: the record index keeps them under it."""
-    if tuple(plan) not in run.plan_ids:
-        parts = [run.key_template(n).identity + "<" + ",".join(run.specs[n].inputs) for n in plan]
-        run.plan_ids[tuple(plan)] = sha256_hex("|".join(parts).encode())
-    video = item.data.get("video_id")
-    data = video_data_hash(run, video, item.data.get("participant_id")) if video else ""
-    return sha256_hex(f"{run.plan_ids[tuple(plan)]}:{item.id}:{item.hash}:{data}".encode())
-
-
-def item_rows(run: RunContext, index: RecordIndex, item: Item, plan: list[str]) -> tuple[str, list[Row]]:
-    """(memo, rows) of ``item`` for ``plan``: the index's rows when it has them (their tokens not
-    yet checked), else the computed keys with nothing known about their records."""
-    memo = item_memo(run, item, plan)
-    rows = index.rows(memo)
-    if rows is None or len(rows) != len(plan):
-        keys: dict[str, str] = {}
-        for name in plan:
-            keys[name] = item_key(run, run.specs[name], item, keys)[0]
-        rows = [(keys[n], None, None, None) for n in plan]
-    return memo, rows
-
-
 def _current(run: RunContext, name: str, row: Row) -> tuple[Row, bool] | None:
     """(row as the record file says now, whether it was read from the file), None if there is no record."""
     key, token, status, reason = row
@@ -380,48 +295,6 @@ def select_items(items: list[Item], patterns: list[str] | None) -> list[Item]:
     if not patterns:
         return items
     return [it for it in items if any(fnmatch.fnmatchcase(it.id, p) for p in patterns)]
-
-
-def validate_stage_config(run: RunContext) -> None:
-    """Every ``stages.<name>.<param>`` of the manifest names a real stage and parameter of the right
-    type, and every backend can be created: checked before any work, not after an hour of it."""
-    for name in run.manifest.stages:
-        if name not in run.specs:
-            raise ManifestError(f"stages.{name}", f"unknown stage; known: {', '.join(sorted(run.specs))}",
-                                run.manifest.path)
-    from egomine.backends.registry import BackendError
-
-    for name in run.specs:
-        run.params(name)  # types and ranges (egomine.engine.params)
-        try:
-            run.backend_identities(name)
-            for cap in run.specs[name].backends:
-                check_backend_config(cap, run.backend_spec(name, cap))
-        except BackendError as e:
-            if run.manifest.path is None:
-                raise
-            raise BackendError(f"{run.manifest.path}: {e}") from None  # the file as well as the field
-
-
-def check_backend_config(capability: str, spec: Any) -> None:
-    """A backend's ``config`` is refused before any work: a backend without weights (the classical
-    ones, cheap) is created; a learned one's factory signature is bound (no model is loaded)."""
-    import inspect
-
-    from egomine.backends import registry
-    from egomine.backends.registry import BackendError
-
-    entry = registry.available(capability)[spec.name]
-    if not entry.needs_weights:
-        registry.create(capability, spec)
-        return
-    sig = inspect.signature(entry.factory)
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in sig.parameters.values()):
-        return
-    try:
-        sig.bind(spec.weights, **spec.config)
-    except TypeError as e:
-        raise BackendError(f"backends.{capability}.config: {e}") from None
 
 
 def plan_for(specs: dict[str, StageSpec], target: str | list[str]) -> tuple[list[str], list[str]]:
