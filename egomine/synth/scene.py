@@ -276,9 +276,12 @@ class Segment:
     def _wild_hand(self, tau: float, pose: Pose) -> HandPose:
         """``wild`` hand: enters, maybe reaches over the tool, waits beside it, grasps, maybe releases."""
         w, s = self.wild, self.hand_scale
-        mk = lambda palm, d: HandPose(tuple(palm), tuple(d / (np.linalg.norm(d) + 1e-9)), s,  # noqa: E731
-                                      tuple(self.entry), self.preset.arm_scale, thumb)
         g_palm, g_d, thumb, grasp = self._grasp_hand(tau, pose)
+
+        def mk(palm: np.ndarray, d: np.ndarray) -> HandPose:
+            return HandPose(tuple(palm), tuple(d / (np.linalg.norm(d) + 1e-9)), s, tuple(self.entry),
+                            self.preset.arm_scale, thumb)
+
         start = self.entry + np.array([0.0, 3.0 * s])
         if tau >= self.t_grasp:
             if w.t_release is None or tau <= w.t_release:
