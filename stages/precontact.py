@@ -94,7 +94,8 @@ PARAMS = {
 }
 
 
-def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p, rate: float):
+def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p, rate: float,
+                 H_c_to_p: np.ndarray, box_c):
     """The object in the pre-contact frame: its footprint against later views where it has gone
     (egomine.mining.plate.footprint_mask) as the segmenter's prior, else the segmenter prompted with
     the box alone. Returns (mask, score, source, numbers)."""
@@ -106,13 +107,20 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
         cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": p.plate_region_scale})
         feats = RegionFeatures(feats.source, frames, box_p, cfg)
         views = []
+        step = max(1, round(p.chain_step_s * rate))
         for g in later_frames(frames, cf, round(p.plate_min_gap_s * rate), p.plate_views):
             est, _, _ = feats.homography(f, g, ctx.seed)
             reason, _ = check_homography(est, box_p, feats.cfg.limits)
+            H_pg = est.H
+            if reason in STARVED:  # pre -> contact (known), then contact -> g through neighbours
+                H_cg, _ = feats.checked_chain(list(range(cf, g, step)) + [g], ctx.seed, box_c)
+                if H_cg is not None:
+                    H_pg, reason = H_cg @ np.linalg.inv(H_c_to_p), None
+                    numbers["plate_chained"] = numbers.get("plate_chained", 0) + 1
             if reason is not None:
                 numbers[f"plate_rejected_{reason}"] = numbers.get(f"plate_rejected_{reason}", 0) + 1
             else:
-                views.append((feats.image(g), est.H))
+                views.append((feats.image(g), H_pg))
         if len(views) >= 2:
             mask, more = footprint_mask(img_p, views, box_p, margin_px=p.hand_margin_px, min_diff=p.plate_min_diff)
             numbers.update(more)
@@ -233,7 +241,7 @@ def run(ctx) -> Outcome:
     est, pa, pb, _ = feats.homography_near(cf, f, ctx.seed, box_c, p.local_scale)  # the inlier matches for QA
     img_p = feats.image(f)
     grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
-    obj_mask, obj_score, source_name, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p, rate)
+    obj_mask, obj_score, source_name, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p, rate, H, box_c)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
     # Into the object's own colours: not onto table seen through a ring handle the mask filled. Kept
