@@ -1,8 +1,8 @@
 """The object's footprint from the scene it leaves behind ("background plate").
 
-A taken object leaves its place: after the take, once the hand and the object have moved off the
-pre-contact box, the same table region seen again (warped by the table homography) differs from
-the pre-contact view exactly where the object lay. That difference is an object mask that does not
+A taken object leaves its place: after the take, the same table region seen again (warped by the
+table homography) differs from the pre-contact view where the object lay, in every later view,
+while a hand, an arm or the carried tool passing over another spot changes it in some views only. That difference is an object mask that does not
 depend on the object's colours or texture, which is where box-seeded GrabCut fails on thin,
 two-coloured tools on busy tables.
 """
@@ -12,55 +12,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from egomine.geometry.masks import box_mask, fill_holes, largest_component, main_components
+from egomine.geometry.masks import box_mask, fill_holes, main_components
 from egomine.mining import dets
-from egomine.types import Box, FrameDetections, box_area, box_intersection, box_iou
-
-
-def plate_frames(frames: dict[int, FrameDetections], contact_frame: int, box: Box, *, min_gap: int,
-                 clearance_px: float, max_object_iou: float, near=None) -> list[int]:
-    """Frames after contact, earliest first (least camera motion), where no hand box comes near
-    ``box`` (with ``near``, an egomine.mining.cleanview.HandNearness: no tracked hand nor its arm)
-    and no detected object still sits on it (the taken object has left)."""
-    out = []
-    for f in sorted(frames):
-        if f < contact_frame + min_gap:
-            continue
-        d = frames[f]
-        if near is not None:
-            if near.near(f, box):
-                continue
-        elif any(box_intersection(box, dets.expand_box(h.box, clearance_px)) for h in d.hands):
-            continue
-        if any(box_iou(o.box, box) > max_object_iou for o in d.objects):
-            continue
-        out.append(f)
-    return out
-
-
-def change_mask(img_pre: np.ndarray, img_plate: np.ndarray, H_pre_to_plate: np.ndarray, box: Box, *,
-                margin_px: float, min_diff: float) -> tuple[np.ndarray, dict]:
-    """Pixels of ``box`` (grown by ``margin_px``) where the pre-contact frame differs from the plate
-    frame warped back onto it; Otsu-thresholded Lab distance, cleaned, largest component."""
-    h, w = img_pre.shape[:2]
-    back = cv2.warpPerspective(img_plate, np.linalg.inv(H_pre_to_plate), (w, h), flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_REPLICATE)
-    lab_a = cv2.cvtColor(cv2.GaussianBlur(img_pre, (3, 3), 0), cv2.COLOR_BGR2LAB).astype(np.float32)
-    lab_b = cv2.cvtColor(cv2.GaussianBlur(back, (3, 3), 0), cv2.COLOR_BGR2LAB).astype(np.float32)
-    diff = np.linalg.norm(lab_a - lab_b, axis=2)
-    region = box_mask(img_pre.shape[:2], dets.expand_box(box, margin_px, (w, h)))
-    vals = np.clip(diff[region], 0, 255).astype(np.uint8)
-    otsu, _ = cv2.threshold(vals.reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    thresh = max(float(otsu), min_diff)
-    mask = (diff > thresh) & region
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
-    mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, kernel).astype(bool)
-    mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
-    if mask.any():
-        mask = fill_holes(largest_component(mask))
-    numbers = {"plate_threshold": thresh, "plate_area": int(mask.sum()),
-               "plate_area_ratio": float(mask.sum()) / max(1.0, box_area(box))}
-    return mask, numbers
+from egomine.types import Box, FrameDetections, box_area
 
 
 def later_frames(frames: dict[int, FrameDetections], contact_frame: int, min_gap: int, k: int) -> list[int]:
