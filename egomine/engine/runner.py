@@ -10,6 +10,7 @@ from __future__ import annotations
 import fnmatch
 import json
 import logging
+import os
 import time
 import traceback
 from collections import Counter, defaultdict
@@ -270,16 +271,24 @@ def cached_events(run: RunContext, index: RecordIndex, item: Item, plan: list[st
     events: list[Event] = []
     seen: list[Row] = []
     learned = False
+    records, stat = run.store.records_str, os.stat
     for name, row in zip(plan, rows, strict=True):
-        spec = run.specs[name]
-        cur = _current(run, name, row)
-        if cur is None:
-            return memo, None
-        row, from_file = cur
-        learned |= from_file
         key, token, status, reason = row
-        retry = status == "failed" or (reason == "upstream_not_ok" and _retry(status, reason, spec, ok))
-        if retry:
+        from_file = True
+        if token is not None and status is not None:  # _current's check, inline: 10^5 times in a no-op
+            try:
+                st = stat(f"{records}/{name}/{key[:2]}/{key}.json")
+                from_file = f"{st.st_ino}:{st.st_mtime_ns}:{st.st_size}" != token
+            except OSError:
+                pass
+        if from_file:
+            cur = _current(run, name, (key, None, None, None))
+            if cur is None:
+                return memo, None
+            row = cur[0]
+            key, token, status, reason = row
+            learned = True
+        if status == "failed" or (reason == "upstream_not_ok" and _retry(status, reason, run.specs[name], ok)):
             return memo, None
         if from_file:  # perhaps written by a run killed before it moved the pointer
             run.store.point_latest(name, item.id, key)
