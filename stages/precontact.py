@@ -62,6 +62,7 @@ PARAMS = {
     "near_margin_s": 0.1,  # views with a hand box near the object are taken at least this long before contact
     "chain_step_s": 0.1,  # where too few features span the gap, H is chained through frames this far apart
     "candidate_spacing_s": 0.05,  # at least this far apart
+    "views_scored": 3,  # registering stops once this many views passed (each is compared with the others)
     "agreement_separation_s": 0.05,  # a view is compared with views at least this far away in time
     "min_agreement": 0.8,  # NCC of the object region with its best partner view
     "sharpness_tolerance": 0.5,  # views at least half as sharp as the sharpest count as sharp; the nearest wins
@@ -84,7 +85,7 @@ PARAMS = {
     "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
     "plate": True,  # object mask from the scene the object leaves behind (egomine.mining.plate)
     "plate_min_gap_s": 0.3,  # later views start this long after contact (seconds): the tool is lifted
-    "plate_views": 4,  # later views the footprint is taken against (at least 2 must register)
+    "plate_views": 3,  # later views the footprint is taken against (at least 2 must register)
     "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this
     "plate_min_diff": 18.0,  # Lab distance below which a change is noise
     "plate_min_area_ratio": 0.08,  # a footprint smaller than this share of the box is not the object
@@ -104,8 +105,9 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
     mask = None
     if p.plate:
         # The footprint's homography wants many table features: a wider region than the take's.
-        cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": p.plate_region_scale})
-        feats = RegionFeatures(feats.source, frames, box_p, cfg)
+        if p.plate_region_scale != p.region_scale:  # else the take's features serve (computed once)
+            cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": p.plate_region_scale})
+            feats = RegionFeatures(feats.source, frames, box_p, cfg)
         views = []
         step = max(1, round(p.chain_step_s * rate))
         for g in later_frames(frames, cf, round(p.plate_min_gap_s * rate), p.plate_views):
@@ -172,6 +174,8 @@ def _views(ctx, feats: RegionFeatures, frames, cf: int, box_c, cands) -> tuple[l
         rows.append(row)
         if reason is None:
             views.append(ViewCandidate(f, tuple(float(v) for v in box_v), np.linalg.inv(H)))
+            if len(views) >= p.views_scored:  # enough to compare; nearer views come first
+                break
     return views, rows
 
 

@@ -15,6 +15,7 @@ import math
 import os
 import re
 import tarfile
+from collections import OrderedDict
 from collections.abc import Iterable, Iterator, Sequence
 from fractions import Fraction
 from pathlib import Path
@@ -156,12 +157,23 @@ class _JpegSource:
         data, where = self._bytes(frame)
         return _decode_jpeg(data, where)
 
+    # Stages of one item read the same few frames again and again (candidates, the chosen view, the
+    # footprint's later views, quality's checks): decoded frames are kept, up to this many bytes.
+    CACHE_BYTES = 32 << 20
+
     def read(self, frame: int) -> np.ndarray:
+        cache = self.__dict__.setdefault("_decoded", OrderedDict())
+        if frame in cache:
+            cache.move_to_end(frame)
+            return cache[frame].copy()
         img = self._read_any(frame)
         w, h = self.size
         if img.shape[:2] != (h, w):
             raise InputError(self._bytes_where(frame),
                              f"frame {frame} is {img.shape[1]}x{img.shape[0]}, the video's frames are {w}x{h}")
+        cache[frame] = img.copy()
+        while len(cache) > 1 and sum(v.nbytes for v in cache.values()) > self.CACHE_BYTES:
+            cache.popitem(last=False)
         return img
 
     def read_many(self, frames: Sequence[int]) -> dict[int, np.ndarray]:
