@@ -17,7 +17,7 @@ from egomine.quality import factors, quality
 from egomine.types import box_area, box_intersection
 
 NAME = "quality"
-VERSION = 5
+VERSION = 6
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {

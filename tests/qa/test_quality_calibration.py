@@ -63,7 +63,7 @@ def test_without_a_calibration_the_geometric_mean_is_used():
 # calibration must come with a new stage VERSION, or old stores would keep old scores.
 CALIBRATION_VERSIONS = {
     "none": 4,
-    "93cab107735369e8": 5,  # fitted by egomine.quality_fit, seed 11, easy/hard/wild 6 x 4
+    "0ee5fc7b7f0fc792": 6,  # fitted by egomine.quality_fit on the final precontact, seed 11, easy/hard/wild 6 x 4
 }
 
 
