@@ -155,6 +155,8 @@ def _narration(row: dict[str, str], source: str, full: bool) -> Narration:
     vid = validate_id(row["video_id"], "video_id")
     start, stop = parse_timestamp(row["start_timestamp"]), parse_timestamp(row["stop_timestamp"])
     start_frame, stop_frame = int(row["start_frame"]), int(row["stop_frame"])
+    if start_frame < 1:  # EPIC-100 frames are 1-based
+        raise ValueError(f"start_frame {start_frame} is not a frame number (EPIC-100 counts from 1)")
     if stop_frame < start_frame:
         raise ValueError(f"stop_frame {stop_frame} before start_frame {start_frame}")
     return Narration(
