@@ -91,7 +91,7 @@ class Manifest(_Strict):
         weights = cfg.weights
         if weights and not Path(weights).is_absolute():
             weights = str(self.base_dir / weights)
-        return BackendSpec(cfg.name, weights, dict(cfg.config), f"backends.{capability}.weights")
+        return BackendSpec(cfg.name, weights, dict(cfg.config), f"backends.{capability}")
 
     def stage_params(self, stage: str, defaults: dict[str, Any]) -> dict[str, Any]:
         """Effective parameters: defaults overridden by the manifest, types checked."""

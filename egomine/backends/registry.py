@@ -110,7 +110,7 @@ def _cached_weights_hash(path: str) -> str:
 
 
 def _check_weights(spec: BackendSpec, entry: _Entry, capability: str) -> None:
-    where = spec.field_name or f"backends.{capability}.weights"
+    where = f"{spec.field_name or 'backends.' + capability}.weights"
     if entry.needs_weights and not spec.weights:
         raise BackendError(f"{where}: backend {spec.name!r} needs a local weights path, none given")
     if spec.weights and not Path(spec.weights).exists():
@@ -122,7 +122,7 @@ def identity(capability: str, spec: BackendSpec) -> dict[str, Any]:
     entries = available(capability)
     if spec.name not in entries:
         raise BackendError(
-            f"{spec.field_name or 'backends.' + capability}: unknown {capability} backend "
+            f"{spec.field_name or 'backends.' + capability}.name: unknown {capability} backend "
             f"{spec.name!r}; known: {', '.join(sorted(entries))}"
         )
     _check_weights(spec, entries[spec.name], capability)
@@ -147,7 +147,7 @@ def create(capability: str, spec: BackendSpec) -> Any:
     entries = available(capability)
     if spec.name not in entries:
         raise BackendError(
-            f"{spec.field_name or 'backends.' + capability}: unknown {capability} backend "
+            f"{spec.field_name or 'backends.' + capability}.name: unknown {capability} backend "
             f"{spec.name!r}; known: {', '.join(sorted(entries))}"
         )
     entry = entries[spec.name]

@@ -159,7 +159,7 @@ MANIFESTS = {
     "max_items_inf": (_set("select.max_items", INF), "select.max_items"),
     "unknown_top_level": (_set("stagez", {}), "stagez"),
     "backend_capability_unknown": (_set("backends", {"teleport": {"name": "x"}}), "backends.teleport"),
-    "backend_name_unknown": (_set("backends", {"segment": {"name": "nosuch"}}), "backends.segment"),
+    "backend_name_unknown": (_set("backends", {"segment": {"name": "nosuch"}}), "backends.segment.name"),
     "backend_weights_missing": (_set("backends", {"segment": {"name": "sam", "weights": "/nonexistent/sam"}}),
                                 "backends.segment.weights"),
     "backend_needs_weights": (_set("backends", {"segment": {"name": "sam"}}), "backends.segment"),
