@@ -62,7 +62,7 @@ PARAMS = {
     "near_margin_s": 0.1,  # views with a hand box near the object are taken at least this long before contact
     "chain_step_s": 0.1,  # where too few features span the gap, H is chained through frames this far apart
     "candidate_spacing_s": 0.05,  # at least this far apart
-    "views_scored": 3,  # registering stops once this many views passed (each is compared with the others)
+    "views_scored": 2,  # registering stops once this many views passed (each is compared with the other)
     "agreement_separation_s": 0.05,  # a view is compared with views at least this far away in time
     "min_agreement": 0.8,  # NCC of the object region with its best partner view
     "sharpness_tolerance": 0.5,  # views at least half as sharp as the sharpest count as sharp; the nearest wins
@@ -85,7 +85,7 @@ PARAMS = {
     "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
     "plate": True,  # object mask from the scene the object leaves behind (egomine.mining.plate)
     "plate_min_gap_s": 0.3,  # later views start this long after contact (seconds): the tool is lifted
-    "plate_views": 3,  # later views the footprint is taken against (at least 2 must register)
+    "plate_views": 2,  # later views the footprint is taken against (both must register)
     "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this
     "plate_min_diff": 18.0,  # Lab distance below which a change is noise
     "plate_min_area_ratio": 0.08,  # a footprint smaller than this share of the box is not the object
