@@ -145,7 +145,8 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
 STARVED = ("too_few_matches", "too_few_inliers", "low_inlier_ratio")
 
 
-def _views(ctx, feats: RegionFeatures, frames, cf: int, box_c, cands) -> tuple[list[ViewCandidate], list[dict]]:
+def _views(ctx, feats: RegionFeatures, frames, cf: int, box_c, cands,
+           limit: int | None = None) -> tuple[list[ViewCandidate], list[dict]]:
     """Homographies contact -> each candidate, checked; (passing views, every candidate's numbers)."""
     p = ctx.params
     views, rows = [], []
@@ -174,7 +175,7 @@ def _views(ctx, feats: RegionFeatures, frames, cf: int, box_c, cands) -> tuple[l
         rows.append(row)
         if reason is None:
             views.append(ViewCandidate(f, tuple(float(v) for v in box_v), np.linalg.inv(H)))
-            if len(views) >= p.views_scored:  # enough to compare; nearer views come first
+            if len(views) >= (limit or p.views_scored):  # enough to compare; nearer views come first
                 break
     return views, rows
 
@@ -212,8 +213,15 @@ def run(ctx) -> Outcome:
                        p.max_candidates, spacing)
         more_views, more_rows = _views(ctx, feats, frames, cf, box_c, extra)
         views, rows, path = views + more_views, rows + more_rows, "hand_near"
-    images = {v.frame: feats.image(v.frame) for v in views}
-    score_views(views, images, max(1, round(p.agreement_separation_s * rate)))
+    separation = max(1, round(p.agreement_separation_s * rate))
+    score_views(views, {v.frame: feats.image(v.frame) for v in views}, separation)
+    if choose_view(views, p.min_agreement, p.sharpness_tolerance)[0] is None:
+        # The views registered so far disagree (a hand over one of them): register the rest.
+        tried = {r["frame"] for r in rows}
+        rest = [c for c in (pool if path == "clear_of_hands" else extra) if c[0] not in tried]
+        more_views, more_rows = _views(ctx, feats, frames, cf, box_c, rest, limit=len(rest))
+        views, rows = views + more_views, rows + more_rows
+        score_views(views, {v.frame: feats.image(v.frame) for v in views}, separation)
     rejected = Counter(r["rejected"] for r in rows if r["rejected"])
     chosen = None
     while views:
