@@ -57,7 +57,7 @@ PARAMS = {
     "max_area_ratio": 1.6,  # candidate box area within [1/r, r] of the contact box
     "hand_clearance_px": 3.0,  # no hand box (or its arm) may come this close to the object box
     "track_gap_s": 0.25,  # a missed hand detection is filled from detections this near in time
-    "track_dilate_s": 0.05,  # a frame this near in time to one with a hand near the object is not clean
+    "track_dilate_s": 0.02,  # a frame this near in time to one with a hand near the object is not clean
     "max_candidates": 6,  # views nearest to contact scored, spread in time, whatever the hand boxes say
     "near_margin_s": 0.1,  # views with a hand box near the object are taken at least this long before contact
     "chain_step_s": 0.1,  # where too few features span the gap, H is chained through frames this far apart
