@@ -335,6 +335,13 @@ case("hoa-unknown-state", HOA, None, f"item {FIRST - 1}")(lambda r: _hoa_with(r,
 # Frames.
 case("frame-garbled-after-header", _frame(FIRST), None, "corrupt JPEG")(
     lambda r: _put(r / _frame(FIRST), _garble_after_header((r / _frame(FIRST)).read_bytes())))
+def _garble_window(r: Path) -> None:
+    # Every frame of the first take's window (44-89): whichever frames the stages read, one is bad.
+    for k in range(FIRST, 90):
+        _put(r / _frame(k), _garble_after_header((r / _frame(k)).read_bytes()))
+
+
+case("frames-garbled-in-window", _frame(FIRST), None, "corrupt JPEG")(_garble_window)
 case("frame-truncated", _frame(FIRST), None, "cut short")(
     lambda r: _put(r / _frame(FIRST), (r / _frame(FIRST)).read_bytes()[:-2000]))
 case("frame-empty", _frame(FIRST), None, "corrupt JPEG: empty file")(lambda r: _put(r / _frame(FIRST), b""))
@@ -464,7 +471,7 @@ def test_check_names_the_file_and_place(base, tmp_path, capsys, cid, change, tar
 
 # -- per-item inputs through the pipeline: the item fails or is left out, the others are mined ---------
 PER_ITEM = {
-    "frame-garbled-after-header": ("P01_101_0", "corrupt JPEG"),
+    "frames-garbled-in-window": ("P01_101_0", "corrupt JPEG"),
     "hoa-nan-left": ("P01_101_0", "non-finite coordinate"),
     "narr-non-utf8-narration": ("P01_101_0", None),  # the row is dropped: no item
     "frame-missing-run": ("P01_101_2", None),  # frames 230-239 of the spoon's take window
