@@ -54,12 +54,3 @@ def ok(data: dict[str, Any] | None = None, blobs: dict[str, bytes] | None = None
 
 def skip(reason: str, **numbers: Any) -> Outcome:
     return Outcome("skipped", reason=reason, numbers=jsonable(numbers))
-
-
-class StageSkip(Exception):
-    """Raised from shared code when an item cannot be mined; becomes a ``skipped`` record."""
-
-    def __init__(self, reason: str, **numbers: Any):
-        super().__init__(reason)
-        self.reason = reason
-        self.numbers = jsonable(numbers)

@@ -21,7 +21,7 @@ from pathlib import Path
 from egomine.engine.context import DATASET_ITEM, Item, RunContext, StageContext, StageResult, check_item_id
 from egomine.engine.itemkeys import _key, dataset_fingerprint, item_key, item_rows, key_material
 from egomine.engine.keys import sha256_hex
-from egomine.engine.outcome import Outcome, StageSkip, jsonable
+from egomine.engine.outcome import Outcome, jsonable
 from egomine.engine.recindex import RecordIndex, Row, stat_token, token_str
 from egomine.engine.stage import StageSpec, discover, topological_order
 from egomine.engine.store import CorruptObjectError, ResultRecord, Token
@@ -120,8 +120,6 @@ def _execute(run: RunContext, ctx: StageContext) -> tuple[Outcome | None, str | 
         if not isinstance(out, Outcome):
             raise TypeError(f"stage {ctx.spec.name} returned {type(out).__name__}, not an Outcome")
         return out, None
-    except StageSkip as s:
-        return Outcome("skipped", reason=s.reason, numbers=s.numbers), None
     except CorruptObjectError:
         raise  # the store's fault, not the item's: process_item recomputes, nothing is recorded
     except Exception as e:  # a failed item is data: the run goes on

@@ -109,15 +109,3 @@ def topological_order(specs: dict[str, StageSpec], targets: list[str] | None = N
     for name in targets if targets is not None else sorted(specs):
         visit(name, ())
     return order
-
-
-def downstream_of(specs: dict[str, StageSpec], name: str) -> set[str]:
-    out: set[str] = set()
-    frontier = [name]
-    while frontier:
-        cur = frontier.pop()
-        for s in specs.values():
-            if cur in s.inputs and s.name not in out:
-                out.add(s.name)
-                frontier.append(s.name)
-    return out
