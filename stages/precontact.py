@@ -14,38 +14,26 @@ taken first where their homography passes; ``precontact_source`` says which path
 
 from __future__ import annotations
 
-from collections import Counter
-
 import numpy as np
 
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.features import default_method
-from egomine.geometry.homography import check_homography, project_points
+from egomine.geometry.homography import project_points
 from egomine.geometry.masks import mask_box, mask_to_png, png_to_mask
-from egomine.geometry.sampling import snap_into_mask
 from egomine.geometry.segmentation import object_coloured
 from egomine.mining import dets
-from egomine.mining.cleanview import (
-    HandNearness,
-    ViewCandidate,
-    choose_view,
-    hand_track,
-    score_views,
-)
-from egomine.mining.contact import grasp_from_cover
+from egomine.mining.cleanview import HandNearness, choose_view, hand_track, score_views
+from egomine.mining.contact import grasp_points
 from egomine.mining.critical import annotated_first, annotated_precontact
-from egomine.mining.plate import footprint_mask, later_frames
+from egomine.mining.plate import footprint_mask, footprint_views
 from egomine.mining.precontact import (
     HomographyConfig,
     RegionFeatures,
-    box_match_iou,
     candidate_frames,
-    chain_disagreement_px,
-    chain_frames,
     homography_config,
-    projected_box,
     spread,
 )
+from egomine.mining.views import register_views, select_view
 from egomine.types import box_area, box_iou
 
 NAME = "precontact"
@@ -98,31 +86,18 @@ PARAMS = {
 def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p, rate: float,
                  H_c_to_p: np.ndarray, box_c):
     """The object in the pre-contact frame: its footprint against later views where it has gone
-    (egomine.mining.plate.footprint_mask) as the segmenter's prior, else the segmenter prompted with
-    the box alone. Returns (mask, score, source, numbers)."""
+    (egomine.mining.plate) as the segmenter's prior, else the segmenter prompted with the box
+    alone. Returns (mask, score, source, numbers)."""
     p = ctx.params
-    numbers: dict = {}
-    mask = None
+    mask, numbers = None, {}
     if p.plate:
         # The footprint's homography wants many table features: a wider region than the take's.
         if p.plate_region_scale != p.region_scale:  # else the take's features serve (computed once)
             cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": p.plate_region_scale})
             feats = RegionFeatures(feats.source, frames, box_p, cfg)
-        views = []
-        step = max(1, round(p.chain_step_s * rate))
-        for g in later_frames(frames, cf, round(p.plate_min_gap_s * rate), p.plate_views):
-            est, _, _ = feats.homography(f, g, ctx.seed)
-            reason, _ = check_homography(est, box_p, feats.cfg.limits)
-            H_pg = est.H
-            if reason in STARVED:  # pre -> contact (known), then contact -> g through neighbours
-                H_cg, _ = feats.checked_chain(list(range(cf, g, step)) + [g], ctx.seed, box_c)
-                if H_cg is not None:
-                    H_pg, reason = H_cg @ np.linalg.inv(H_c_to_p), None
-                    numbers["plate_chained"] = numbers.get("plate_chained", 0) + 1
-            if reason is not None:
-                numbers[f"plate_rejected_{reason}"] = numbers.get(f"plate_rejected_{reason}", 0) + 1
-            else:
-                views.append((feats.image(g), H_pg))
+        views, numbers = footprint_views(feats, frames, cf, f, box_p, box_c, H_c_to_p, seed=ctx.seed,
+                                         min_gap=round(p.plate_min_gap_s * rate), k=p.plate_views,
+                                         chain_step=max(1, round(p.chain_step_s * rate)))
         if len(views) >= 2:
             mask, more = footprint_mask(img_p, views, box_p, margin_px=p.hand_margin_px, min_diff=p.plate_min_diff)
             numbers.update(more)
@@ -142,42 +117,11 @@ def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img
     return obj.mask, obj.score, "plate" if mask is not None else "segmenter", numbers
 
 
-STARVED = ("too_few_matches", "too_few_inliers", "low_inlier_ratio")
-
-
-def _views(ctx, feats: RegionFeatures, frames, cf: int, box_c, cands,
-           limit: int | None = None) -> tuple[list[ViewCandidate], list[dict]]:
-    """Homographies contact -> each candidate, checked; (passing views, every candidate's numbers)."""
-    p = ctx.params
-    views, rows = [], []
-    step = max(1, round(p.chain_step_s * ctx.inputs["detect"].data["frame_rate"]))
-    for f, box_f in cands:
-        est, _, _, fit = feats.homography_near(cf, f, ctx.seed, box_c, p.local_scale)
-        reason, numbers = check_homography(est, box_c, feats.cfg.limits)
-        H = est.H
-        if reason in STARVED and cf - f > step:
-            # Too few features shared across the gap: through neighbours, which share many.
-            links = list(range(cf, f, -step)) + [f]
-            H_chain, numbers_c = feats.checked_chain(links, ctx.seed, box_c)
-            if H_chain is not None:
-                H, reason, numbers, fit = H_chain, None, numbers_c, "chain"
-        row = {"frame": f, "fit": fit, **{k: numbers[k] for k in ("n_inliers", "inlier_ratio", "reproj_error_px") if k in numbers}}
-        if reason is None:
-            carried = projected_box(H, box_c)
-            if box_f != box_c:  # a detected box there: the carried contact box must meet it
-                row["box_match_iou"] = box_match_iou(H, box_c, box_f)
-                if row["box_match_iou"] < p.min_box_iou:
-                    reason = "object_moved"
-            # The contact box carried here covers the whole object even where the box detected here is
-            # cut or jittered; a detected box that matches it is a second estimate of the same box.
-            box_v = tuple((a + b) / 2 for a, b in zip(carried, box_f, strict=True)) if box_f != box_c else carried
-        row["rejected"] = reason
-        rows.append(row)
-        if reason is None:
-            views.append(ViewCandidate(f, tuple(float(v) for v in box_v), np.linalg.inv(H)))
-            if len(views) >= (limit or p.views_scored):  # enough to compare; nearer views come first
-                break
-    return views, rows
+def _register(ctx, feats, cf, box_c, cands, limit=None):
+    p, rate = ctx.params, ctx.inputs["detect"].data["frame_rate"]
+    return register_views(feats, cf, box_c, cands, seed=ctx.seed, local_scale=p.local_scale,
+                          chain_step=max(1, round(p.chain_step_s * rate)), min_box_iou=p.min_box_iou,
+                          limit=limit or p.views_scored)
 
 
 def run(ctx) -> Outcome:
@@ -205,52 +149,36 @@ def run(ctx) -> Outcome:
     # ``near_margin_s`` before contact whatever the boxes say, where the pixels alone decide.
     fho = [c for c in annotated_first(loose, annotated, cf, max_back) if c[0] in annotated][:1]
     pool = fho + spread([c for c in strict if c[0] not in annotated], p.max_candidates, spacing)
-    views, rows = _views(ctx, feats, frames, cf, box_c, pool)
+    tried_first = len(pool)
+    regs, rows = _register(ctx, feats, cf, box_c, pool)
     path = "clear_of_hands"
-    if not [v for v in views if v.frame not in annotated]:
+    if not [r for r in regs if r.view.frame not in annotated]:
         margin = round(p.near_margin_s * rate)
-        extra = spread([c for c in loose if c[0] <= cf - margin and c[0] not in {q[0] for q in pool}],
-                       p.max_candidates, spacing)
-        more_views, more_rows = _views(ctx, feats, frames, cf, box_c, extra)
-        views, rows, path = views + more_views, rows + more_rows, "hand_near"
+        pool = spread([c for c in loose if c[0] <= cf - margin and c[0] not in {q[0] for q in pool}],
+                      p.max_candidates, spacing)
+        more, more_rows = _register(ctx, feats, cf, box_c, pool)
+        regs, rows, path = regs + more, rows + more_rows, "hand_near"
     separation = max(1, round(p.agreement_separation_s * rate))
-    score_views(views, {v.frame: feats.image(v.frame) for v in views}, separation)
-    if choose_view(views, p.min_agreement, p.sharpness_tolerance)[0] is None:
+    score_views([r.view for r in regs], {r.view.frame: feats.image(r.view.frame) for r in regs}, separation)
+    if choose_view([r.view for r in regs], p.min_agreement, p.sharpness_tolerance)[0] is None:
         # The views registered so far disagree (a hand over one of them): register the rest.
         tried = {r["frame"] for r in rows}
-        rest = [c for c in (pool if path == "clear_of_hands" else extra) if c[0] not in tried]
-        more_views, more_rows = _views(ctx, feats, frames, cf, box_c, rest, limit=len(rest))
-        views, rows = views + more_views, rows + more_rows
-        score_views(views, {v.frame: feats.image(v.frame) for v in views}, separation)
-    rejected = Counter(r["rejected"] for r in rows if r["rejected"])
-    chosen = None
-    while views:
-        fho = [v for v in views if v.frame in annotated]
-        chosen, why = (fho[0], "annotated") if fho else choose_view(views, p.min_agreement, p.sharpness_tolerance)
-        if chosen is None:
-            rejected[why] += 1
-            break
-        row = next(r for r in rows if r["frame"] == chosen.frame)
-        if cf - chosen.frame <= round(p.chain_max_s * rate):
-            H_chain = feats.chain(chain_frames(cf, chosen.frame, p.chain_links), ctx.seed)
-            row["chain_disagreement_px"] = chain_disagreement_px(np.linalg.inv(chosen.H_to_contact), H_chain, box_c)
-            if row["chain_disagreement_px"] > p.max_chain_disagreement_px:
-                row["rejected"] = "chain_disagreement"
-                rejected["chain_disagreement"] += 1
-                views.remove(chosen)
-                chosen = None
-                continue
-        break
-    for v in views:
-        row = next(r for r in rows if r["frame"] == v.frame)
-        row.update(sharpness=round(v.sharpness, 2), agreement=None if v.agreement is None else round(v.agreement, 4),
-                   partner=v.partner)
+        rest = [c for c in pool if c[0] not in tried]
+        more, more_rows = _register(ctx, feats, cf, box_c, rest, limit=len(rest))
+        regs, rows = regs + more, rows + more_rows
+        score_views([r.view for r in regs], {r.view.frame: feats.image(r.view.frame) for r in regs}, separation)
+    chosen, why, rejected, views = select_view(
+        [r.view for r in regs], rows, feats, cf, box_c, annotated=annotated, seed=ctx.seed,
+        min_agreement=p.min_agreement, sharpness_tolerance=p.sharpness_tolerance,
+        chain_max=round(p.chain_max_s * rate), chain_links=p.chain_links,
+        max_chain_disagreement_px=p.max_chain_disagreement_px)
     if chosen is None:
         reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
-        return skip(reason, candidates=len(loose), clear_candidates=len(strict), tried=len(pool),
+        return skip(reason, candidates=len(loose), clear_candidates=len(strict), tried=tried_first,
                     **{f"rejected_{k}": v for k, v in rejected.items()})
     f, box_p, H = chosen.frame, chosen.box, np.linalg.inv(chosen.H_to_contact)
-    est, pa, pb, _ = feats.homography_near(cf, f, ctx.seed, box_c, p.local_scale)  # the inlier matches for QA
+    reg = next(r for r in regs if r.view is chosen)
+    est, pa, pb = reg.estimate, reg.matches_contact, reg.matches_view  # the inlier matches, for QA
     img_p = feats.image(f)
     grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
     obj_mask, obj_score, source_name, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p, rate, H, box_c)
@@ -259,17 +187,11 @@ def run(ctx) -> Outcome:
     # Into the object's own colours: not onto table seen through a ring handle the mask filled. Kept
     # as a blob: the far-end functional point (functional, correspond) is chosen on it too.
     solid = object_coloured(img_p, obj_mask)
-    snapped, moved = snap_into_mask(grasp, solid, p.snap_erode_px)
-    # Where the hand lies on the object at contact, seen in the clean view: the grasp. Points spread
-    # over it are distinct and inside the object even on a 3 px handle, where snapping the contour
-    # points sends them all to one pixel.
-    from_cover, grasp_source, covered_px = grasp_from_cover(
+    # Where the fingers lie on the object at contact, seen in the clean view: the grasp (else the
+    # hand's contour points projected and snapped into the object).
+    snapped, moved, grasp_source, covered_px = grasp_points(
         solid, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H, grasp,
         erode_px=p.snap_erode_px, min_frac=p.min_cover_frac)
-    if from_cover is not None:
-        snapped, moved = from_cover, np.ones(len(from_cover), bool)
-    else:
-        grasp_source = "snapped_contour"
     data = {
         "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": H, "object_box": box_p,
         "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,
@@ -286,7 +208,7 @@ def run(ctx) -> Outcome:
                    views_agreeing=sum(v.agreement is not None and v.agreement >= p.min_agreement for v in views),
                    points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
                    object_box_fill=float(obj_mask.sum()) / max(1.0, box_area(box_p)),
-                   grasp_from_cover=int(from_cover is not None),
+                   grasp_from_cover=int(grasp_source != "snapped_contour"),
                    annotated_candidates=sum(c[0] in annotated for c in loose), annotated_precontact=int(f in annotated),
                    **{f"rejected_{k}": v for k, v in rejected.items()})
     return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(solid)}, **numbers)

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 
 from egomine.geometry.masks import largest_contour
-from egomine.geometry.sampling import farthest_point_sampling, interior, nearest_to
+from egomine.geometry.sampling import farthest_point_sampling, interior, nearest_to, snap_into_mask
 from egomine.mining.cleanview import wrist_point
 from egomine.types import Box, box_centre
 
@@ -106,3 +106,16 @@ def grasp_from_cover(solid: np.ndarray, hand_mask_contact: np.ndarray, hand_box:
             pts = grasp_points_in(region, projected, len(projected), erode_px).astype(np.float64)
             return pts, source, int(region.sum())
     return None, "none", 0
+
+
+def grasp_points(solid: np.ndarray, hand_mask_contact: np.ndarray, hand_box: Box, H_contact_to_pre: np.ndarray,
+                 projected: np.ndarray, *, erode_px: int, min_frac: float) -> tuple[np.ndarray, np.ndarray, str, int]:
+    """The grasp points in the pre-contact view: from the hand's cover of the object
+    (``grasp_from_cover``), else the projected contour points snapped into the object. Returns
+    (points, which points moved, source, covered px)."""
+    pts, source, covered = grasp_from_cover(solid, hand_mask_contact, hand_box, H_contact_to_pre, projected,
+                                            erode_px=erode_px, min_frac=min_frac)
+    if pts is not None:
+        return pts, np.ones(len(pts), bool), source, covered
+    snapped, moved = snap_into_mask(projected, solid, erode_px)
+    return snapped, moved, "snapped_contour", covered

@@ -12,8 +12,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from egomine.geometry.homography import check_homography
 from egomine.geometry.masks import box_mask, fill_holes, main_components
 from egomine.mining import dets
+from egomine.mining.precontact import STARVED, RegionFeatures
 from egomine.types import Box, FrameDetections, box_area
 
 
@@ -53,3 +55,26 @@ def footprint_mask(img_pre: np.ndarray, views: list[tuple[np.ndarray, np.ndarray
     numbers = {"plate_threshold": thresh, "plate_area": int(mask.sum()), "plate_views": len(views),
                "plate_area_ratio": float(mask.sum()) / max(1.0, box_area(box))}
     return mask, numbers
+
+
+def footprint_views(feats: RegionFeatures, frames: dict[int, FrameDetections], cf: int, f: int, box_p: Box,
+                    box_c: Box, H_c_to_p: np.ndarray, *, min_gap: int, k: int, chain_step: int,
+                    seed: int) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict]:
+    """``k`` later views (``later_frames``) registered to the pre-contact frame ``f``: directly, or
+    where too few features span the gap, pre -> contact (``H_c_to_p`` inverted) and contact -> view
+    through neighbouring frames. Returns ((image, H_pre_to_view) per view, numbers)."""
+    views, numbers = [], {}
+    for g in later_frames(frames, cf, min_gap, k):
+        est, _, _ = feats.homography(f, g, seed)
+        reason, _ = check_homography(est, box_p, feats.cfg.limits)
+        H_pg = est.H
+        if reason in STARVED:
+            H_cg, _ = feats.checked_chain(list(range(cf, g, chain_step)) + [g], seed, box_c)
+            if H_cg is not None:
+                H_pg, reason = H_cg @ np.linalg.inv(H_c_to_p), None
+                numbers["plate_chained"] = numbers.get("plate_chained", 0) + 1
+        if reason is not None:
+            numbers[f"plate_rejected_{reason}"] = numbers.get(f"plate_rejected_{reason}", 0) + 1
+        else:
+            views.append((feats.image(g), H_pg))
+    return views, numbers

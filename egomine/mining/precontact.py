@@ -26,6 +26,9 @@ from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, arm_polygon
 from egomine.types import Box, FrameDetections, box_area, box_intersection, box_iou
 
+# Reasons a homography fails for want of features shared across the gap (a chain may do better).
+STARVED = ("too_few_matches", "too_few_inliers", "low_inlier_ratio")
+
 
 def candidate_frames(frames: dict[int, FrameDetections], contact_frame: int, side: int, contact_box: Box,
                      *, max_back: int, near: HandNearness | None = None, max_area_ratio: float = 1.6,

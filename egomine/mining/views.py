@@ -1,0 +1,107 @@
+"""Views of the object before contact: registered to the contact frame, then one chosen.
+
+``register_views`` gives each candidate frame its homography to the contact frame (re-fitted near
+the object, chained through neighbouring frames where too few features span the gap), checked
+against the limits and the detected box there; ``select_view`` takes the clearest agreeing view
+(egomine.mining.cleanview.choose_view) that also agrees with a chain of estimates. Both record
+every candidate's numbers for the QA recording.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from egomine.geometry.homography import check_homography
+from egomine.mining.cleanview import ViewCandidate, choose_view
+from egomine.mining.precontact import (
+    STARVED,
+    RegionFeatures,
+    box_match_iou,
+    chain_disagreement_px,
+    chain_frames,
+    projected_box,
+)
+from egomine.types import Box
+
+
+@dataclass
+class Registered:
+    """A registered view with the direct estimate and matches behind it (for the record and QA)."""
+
+    view: ViewCandidate
+    estimate: object  # egomine.geometry.homography.HomographyEstimate of the direct fit
+    matches_contact: np.ndarray
+    matches_view: np.ndarray
+
+
+def register_views(feats: RegionFeatures, cf: int, box_c: Box, cands: list[tuple[int, Box]], *, seed: int,
+                   local_scale: float, chain_step: int, min_box_iou: float,
+                   limit: int) -> tuple[list[Registered], list[dict]]:
+    """Homographies contact -> each candidate, nearest first, until ``limit`` views passed.
+    Returns (the views that passed, every candidate's numbers)."""
+    views, rows = [], []
+    for f, box_f in cands:
+        est, pa, pb, fit = feats.homography_near(cf, f, seed, box_c, local_scale)
+        reason, numbers = check_homography(est, box_c, feats.cfg.limits)
+        H = est.H
+        if reason in STARVED and cf - f > chain_step:
+            # Too few features shared across the gap: through neighbours, which share many.
+            H_chain, numbers_c = feats.checked_chain(list(range(cf, f, -chain_step)) + [f], seed, box_c)
+            if H_chain is not None:
+                H, reason, numbers, fit = H_chain, None, numbers_c, "chain"
+        row = {"frame": f, "fit": fit,
+               **{k: numbers[k] for k in ("n_inliers", "inlier_ratio", "reproj_error_px") if k in numbers}}
+        if reason is None:
+            carried = projected_box(H, box_c)
+            if box_f != box_c:  # a detected box there: the carried contact box must meet it
+                row["box_match_iou"] = box_match_iou(H, box_c, box_f)
+                if row["box_match_iou"] < min_box_iou:
+                    reason = "object_moved"
+            # The contact box carried here covers the whole object even where the box detected here is
+            # cut or jittered; a detected box that matches it is a second estimate of the same box.
+            box_v = tuple((a + b) / 2 for a, b in zip(carried, box_f, strict=True)) if box_f != box_c else carried
+        row["rejected"] = reason
+        rows.append(row)
+        if reason is None:
+            view = ViewCandidate(f, tuple(float(v) for v in box_v), np.linalg.inv(H))
+            views.append(Registered(view, est, pa, pb))
+            if len(views) >= limit:  # enough to compare; nearer views come first
+                break
+    return views, rows
+
+
+def select_view(views: list[ViewCandidate], rows: list[dict], feats: RegionFeatures, cf: int, box_c: Box, *,
+                annotated: list[int], seed: int, min_agreement: float, sharpness_tolerance: float,
+                chain_max: int, chain_links: int, max_chain_disagreement_px: float
+                ) -> tuple[ViewCandidate | None, str, Counter, list[ViewCandidate]]:
+    """The annotated view if one registered, else the clearest agreeing view; a view nearer than
+    ``chain_max`` frames to contact must agree with a chain of ``chain_links`` estimates, or the next
+    is taken. Fills the rows' view numbers. Returns (view or None, why, rejection counts, the views
+    left after the chain check)."""
+    rejected = Counter(r["rejected"] for r in rows if r["rejected"])
+    pool, chosen, why = list(views), None, "no_candidates"
+    while pool:
+        fho = [v for v in pool if v.frame in annotated]
+        chosen, why = (fho[0], "annotated") if fho else choose_view(pool, min_agreement, sharpness_tolerance)
+        if chosen is None:
+            rejected[why] += 1
+            break
+        row = next(r for r in rows if r["frame"] == chosen.frame)
+        if cf - chosen.frame <= chain_max:
+            H_chain = feats.chain(chain_frames(cf, chosen.frame, chain_links), seed)
+            row["chain_disagreement_px"] = chain_disagreement_px(np.linalg.inv(chosen.H_to_contact), H_chain, box_c)
+            if row["chain_disagreement_px"] > max_chain_disagreement_px:
+                row["rejected"] = "chain_disagreement"
+                rejected["chain_disagreement"] += 1
+                pool.remove(chosen)
+                chosen = None
+                continue
+        break
+    for v in pool:
+        row = next(r for r in rows if r["frame"] == v.frame)
+        row.update(sharpness=round(v.sharpness, 2), agreement=None if v.agreement is None else round(v.agreement, 4),
+                   partner=v.partner)
+    return chosen, why, rejected, pool

@@ -1,0 +1,111 @@
+"""Registering views to the contact frame and choosing one (egomine.mining.views), and the
+footprint's later views (egomine.mining.plate.footprint_views), on a synthetic moving camera."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from egomine.geometry.homography import HomographyLimits, homography_error_px
+from egomine.mining.contact import grasp_points
+from egomine.mining.plate import footprint_views
+from egomine.mining.precontact import HomographyConfig, RegionFeatures
+from egomine.mining.views import register_views, select_view
+from egomine.types import FrameDetections, ObjectDetection
+
+SIZE = (456, 256)
+TOOL = (200.0, 110.0, 260.0, 130.0)
+
+
+def _shift(f: int) -> np.ndarray:
+    """Pixels of the contact frame (100) -> frame f: the camera drifts 0.5 px a frame."""
+    return np.array([[1.0, 0.0, 0.5 * (100 - f)], [0.0, 1.0, 0.25 * (100 - f)], [0, 0, 1]])
+
+
+class _Source:
+    size = SIZE
+
+    def __init__(self):
+        rng = np.random.default_rng(0)
+        base = cv2.GaussianBlur(rng.integers(0, 255, (SIZE[1], SIZE[0], 3), np.uint8), (0, 0), 1.2)
+        cv2.rectangle(base, (200, 110), (260, 130), (30, 40, 180), -1)
+        self.base = base
+        self.covered: set[int] = set()
+
+    def read(self, f: int) -> np.ndarray:
+        img = cv2.warpPerspective(self.base, _shift(f), SIZE, borderMode=cv2.BORDER_REFLECT)
+        if f in self.covered:  # a hand over the tool
+            cv2.ellipse(img, (232, 121), (26, 16), 0, 0, 360, (140, 170, 220), -1)
+        return img
+
+
+def _feats(source: _Source) -> RegionFeatures:
+    cfg = HomographyConfig("sift", 0.75, "magsac", 3.0, 4.0, 6.0, HomographyLimits(min_inliers=15))
+    frames = {f: FrameDetections(f, (), (ObjectDetection(TOOL, 0.9),)) for f in range(60, 140)}
+    return RegionFeatures(source, frames, TOOL, cfg)
+
+
+def test_views_are_registered_nearest_first_until_enough_passed():
+    feats = _feats(_Source())
+    cands = [(f, TOOL) for f in (96, 93, 90, 87)]
+    regs, rows = register_views(feats, 100, TOOL, cands, seed=0, local_scale=3.0, chain_step=6,
+                                min_box_iou=0.5, limit=2)
+    assert [r.view.frame for r in regs] == [96, 93] and [r["frame"] for r in rows] == [96, 93]
+    for r in regs:
+        H_c_to_f = np.linalg.inv(r.view.H_to_contact)
+        assert homography_error_px(H_c_to_f, _shift(r.view.frame), TOOL) < 0.5
+        assert len(r.matches_contact) == len(r.matches_view) > 0
+    # A detected box far from where the contact box lands there: the object moved.
+    moved = (300.0, 40.0, 360.0, 60.0)
+    _, rows = register_views(feats, 100, TOOL, [(95, moved)], seed=0, local_scale=3.0, chain_step=6,
+                             min_box_iou=0.5, limit=1)
+    assert rows[0]["rejected"] == "object_moved"
+
+
+def test_the_chosen_view_is_an_agreeing_one_never_the_one_with_a_hand_over_the_tool():
+    source = _Source()
+    source.covered = {96}
+    feats = _feats(source)
+    cands = [(f, TOOL) for f in (96, 93, 90)]
+    regs, rows = register_views(feats, 100, TOOL, cands, seed=0, local_scale=3.0, chain_step=6,
+                                min_box_iou=0.5, limit=3)
+    from egomine.mining.cleanview import score_views
+
+    views = [r.view for r in regs]
+    score_views(views, {v.frame: source.read(v.frame) for v in views}, min_separation=2)
+    chosen, why, rejected, left = select_view(views, rows, feats, 100, TOOL, annotated=[], seed=0,
+                                              min_agreement=0.8, sharpness_tolerance=0.5, chain_max=60,
+                                              chain_links=2, max_chain_disagreement_px=4.0)
+    assert chosen is not None and chosen.frame == 93 and why == "agreeing_view"
+    assert {r["frame"]: r.get("agreement") for r in rows}[96] < 0.8
+    assert "chain_disagreement_px" in next(r for r in rows if r["frame"] == 93)
+    # An impossible chain tolerance rejects every view in turn.
+    none, _, rej, left = select_view(views, rows, feats, 100, TOOL, annotated=[], seed=0, min_agreement=0.8,
+                                     sharpness_tolerance=0.5, chain_max=60, chain_links=2,
+                                     max_chain_disagreement_px=-1.0)
+    assert none is None and rej["chain_disagreement"] >= 1
+
+
+def test_footprint_views_register_later_frames_to_the_pre_contact_view():
+    source = _Source()
+    feats = _feats(source)
+    H_c_to_p = _shift(90)
+    views, numbers = footprint_views(feats, feats.frames, 100, 90, TOOL, TOOL, H_c_to_p, min_gap=10, k=2,
+                                     chain_step=6, seed=0)
+    assert len(views) == 2 and not any(k.startswith("plate_rejected") for k in numbers)
+    for img, H in views:
+        assert img.shape == (SIZE[1], SIZE[0], 3) and np.isfinite(H).all()
+
+
+def test_grasp_points_fall_back_to_snapping_where_the_hand_covers_nothing():
+    solid = np.zeros((SIZE[1], SIZE[0]), bool)
+    solid[110:131, 200:261] = True
+    hand = np.zeros_like(solid)
+    projected = np.array([[190.0, 120.0], [230.0, 120.0]])
+    pts, moved, source, covered = grasp_points(solid, hand, (0, 0, 1, 1), np.eye(3), projected,
+                                               erode_px=2, min_frac=0.03)
+    assert source == "snapped_contour" and covered == 0 and moved.tolist() == [True, False]
+    hand[100:140, 240:275] = True
+    pts, moved, source, covered = grasp_points(solid, hand, (240, 100, 275, 140), np.eye(3), projected,
+                                               erode_px=2, min_frac=0.03)
+    assert source != "snapped_contour" and covered > 0 and (pts[:, 0] >= 238).all()
