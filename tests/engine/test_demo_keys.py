@@ -1,0 +1,48 @@
+"""The demo's store keys are pinned: a change that only moves code (a refactor) must not recompute a
+user's store. A change of behaviour bumps a stage VERSION or a parameter, and updates the pin here
+in the same commit, saying so."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import yaml
+
+from egomine.engine.context import DATASET_ITEM
+from egomine.engine.results import item_keys, manifest_items
+from egomine.manifest import parse_manifest
+from egomine.synth import generate
+
+DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
+
+# sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
+PINNED = "03f59118f940055bee271f78b783e5f64fe749bf0b9e6c1345b48437a282a2a0"
+
+
+def _demo_key_lines(tmp_path: Path) -> list[str]:
+    data = yaml.safe_load(DEMO.read_text())
+    data["store"] = str(tmp_path / "store")
+    data["dataset"]["root"] = str(tmp_path / "data")
+    manifest = parse_manifest(data)
+    s = manifest.synth
+    generate(manifest.dataset_root, preset=s.preset, seed=s.seed, n_videos=s.videos,
+             interactions_per_video=s.interactions_per_video)
+    run, items = manifest_items(manifest)
+    lines = [f"{DATASET_ITEM} {name} {run.store.latest_key(name, DATASET_ITEM)}"
+             for name, spec in run.specs.items() if spec.scope == "dataset"]
+    for item in items:
+        video = item.data.get("video_id")
+        if video:
+            # Frame fingerprints hold mtimes and encoder bytes (a fresh generation differs by
+            # machine): the pin is of what the code puts into keys, so the video hash is fixed.
+            run.data_hashes[video] = hashlib.sha256(f"video:{video}".encode()).hexdigest()
+        lines += [f"{item.id} {stage} {key}" for stage, key in item_keys(run, item).items()]
+    return sorted(lines)
+
+
+def test_demo_store_keys_are_pinned(tmp_path: Path) -> None:
+    lines = _demo_key_lines(tmp_path)
+    assert len(lines) > 6 * 8  # every item stage of every demo interaction
+    digest = hashlib.sha256("\n".join(lines).encode()).hexdigest()
+    assert digest == PINNED, "\n".join(lines[:20])
