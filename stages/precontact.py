@@ -1,16 +1,15 @@
-"""precontact: the clearest clean view of the object before contact, the homography
-contact→pre-contact, and the contact points projected into it and snapped into the object.
+"""precontact: the clearest clean view of the object before contact, the homography contact→pre-contact,
+and the contact points projected into it and snapped into the object.
 
-Candidates are frames before contact where the active hand is not in contact and neither its
-track (carried through missed detections, dilated in time) nor any arm comes near the object
-(egomine.mining.cleanview). Up to ``max_candidates`` of them, spread in time, get a homography
-from features near the object and away from hands and arms; it must pass the limits and carry
-the contact box onto a detected box there. Then pixels decide: each candidate's object region
-must agree with a candidate at another moment, and the sharpest agreeing view is taken, if it
-agrees with the chain of consecutive-frame estimates. Every candidate's numbers are in the
-record (``candidates``). Annotated pre-contact frames (Ego4D FHO; egomine.mining.critical) are
-taken first where their homography passes; ``precontact_source`` says which path was taken.
-"""
+Candidates are frames before contact where the active hand is not in contact and neither its track
+(carried through missed detections, dilated in time) nor any arm comes near the object
+(egomine.mining.cleanview). Views spread in time get a homography from features near the object and away
+from hands and arms, checked against the limits and the box detected there; then pixels decide: the
+sharpest view whose object region agrees with a view at another moment, if a chain of estimates agrees
+(egomine.mining.views). Annotated pre-contact frames (Ego4D FHO) come first where they register. The
+object mask is its footprint against later views, else the segmenter's (egomine.mining.plate); the
+grasp points are where the fingers cover it (egomine.mining.contact). Every candidate's numbers are in
+the record (``candidates``)."""
 
 from __future__ import annotations
 
@@ -19,22 +18,16 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.features import default_method
 from egomine.geometry.homography import project_points
-from egomine.geometry.masks import mask_box, mask_to_png, png_to_mask
+from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.geometry.segmentation import object_coloured
 from egomine.mining import dets
-from egomine.mining.cleanview import HandNearness, choose_view, hand_track, score_views
+from egomine.mining.cleanview import HandNearness, hand_track
 from egomine.mining.contact import grasp_points
 from egomine.mining.critical import annotated_first, annotated_precontact
-from egomine.mining.plate import footprint_mask, footprint_views
-from egomine.mining.precontact import (
-    HomographyConfig,
-    RegionFeatures,
-    candidate_frames,
-    homography_config,
-    spread,
-)
-from egomine.mining.views import register_views, select_view
-from egomine.types import box_area, box_iou
+from egomine.mining.plate import object_mask
+from egomine.mining.precontact import RegionFeatures, candidate_frames, homography_config, spread
+from egomine.mining.views import gather_views, select_view, view_numbers
+from egomine.types import box_area
 
 NAME = "precontact"
 VERSION = 13
@@ -83,47 +76,6 @@ PARAMS = {
 }
 
 
-def _object_mask(ctx, feats: RegionFeatures, frames, cf: int, f: int, box_p, img_p, rate: float,
-                 H_c_to_p: np.ndarray, box_c):
-    """The object in the pre-contact frame: its footprint against later views where it has gone
-    (egomine.mining.plate) as the segmenter's prior, else the segmenter prompted with the box
-    alone. Returns (mask, score, source, numbers)."""
-    p = ctx.params
-    mask, numbers = None, {}
-    if p.plate:
-        # The footprint's homography wants many table features: a wider region than the take's.
-        if p.plate_region_scale != p.region_scale:  # else the take's features serve (computed once)
-            cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": p.plate_region_scale})
-            feats = RegionFeatures(feats.source, frames, box_p, cfg)
-        views, numbers = footprint_views(feats, frames, cf, f, box_p, box_c, H_c_to_p, seed=ctx.seed,
-                                         min_gap=round(p.plate_min_gap_s * rate), k=p.plate_views,
-                                         chain_step=max(1, round(p.chain_step_s * rate)))
-        if len(views) >= 2:
-            mask, more = footprint_mask(img_p, views, box_p, margin_px=p.hand_margin_px, min_diff=p.plate_min_diff)
-            numbers.update(more)
-            # A tool's box is tight: its footprint fills it. An arm crossing the box does not.
-            footprint = mask_box(mask)
-            numbers["plate_box_iou"] = box_iou(footprint, box_p) if footprint else 0.0
-            if not (p.plate_min_area_ratio <= more["plate_area_ratio"] <= 1.0
-                    and numbers["plate_box_iou"] >= p.plate_min_box_iou):
-                numbers["plate_rejected_area"] = 1
-                mask = None
-    seg = ctx.backend("segment")
-    seg.set_image(img_p)
-    obj = seg.predict(box=box_p, multimask=True, mask_prior=mask)
-    if mask is not None and p.plate_union:
-        plain = seg.predict(box=box_p, multimask=True)
-        return obj.mask | plain.mask, max(obj.score, plain.score), "plate+segmenter", numbers
-    return obj.mask, obj.score, "plate" if mask is not None else "segmenter", numbers
-
-
-def _register(ctx, feats, cf, box_c, cands, limit=None):
-    p, rate = ctx.params, ctx.inputs["detect"].data["frame_rate"]
-    return register_views(feats, cf, box_c, cands, seed=ctx.seed, local_scale=p.local_scale,
-                          chain_step=max(1, round(p.chain_step_s * rate)), min_box_iou=p.min_box_iou,
-                          limit=limit or p.views_scored)
-
-
 def run(ctx) -> Outcome:
     p = ctx.params
     det, con = ctx.inputs["detect"].data, ctx.inputs["contact"].data
@@ -143,30 +95,16 @@ def run(ctx) -> Outcome:
     if not loose:
         return skip("object_never_visible", contact_frame=cf, frames_searched=max_back)
     feats = RegionFeatures(source, frames, box_c, homography_config(p), track=track)
-    spacing = max(1, round(p.candidate_spacing_s * rate))
-    # Views clear of every tracked hand and arm first; where none registers (a hand waiting beside
-    # a diagonal tool keeps its box on the tool's box for the whole window), views at least
-    # ``near_margin_s`` before contact whatever the boxes say, where the pixels alone decide.
+    spacing, chain_step = max(1, round(p.candidate_spacing_s * rate)), max(1, round(p.chain_step_s * rate))
+    # Views clear of every hand and arm first (an annotated one before them), else near_margin_s before contact.
     fho = [c for c in annotated_first(loose, annotated, cf, max_back) if c[0] in annotated][:1]
-    pool = fho + spread([c for c in strict if c[0] not in annotated], p.max_candidates, spacing)
-    tried_first = len(pool)
-    regs, rows = _register(ctx, feats, cf, box_c, pool)
-    path = "clear_of_hands"
-    if not [r for r in regs if r.view.frame not in annotated]:
-        margin = round(p.near_margin_s * rate)
-        pool = spread([c for c in loose if c[0] <= cf - margin and c[0] not in {q[0] for q in pool}],
-                      p.max_candidates, spacing)
-        more, more_rows = _register(ctx, feats, cf, box_c, pool)
-        regs, rows, path = regs + more, rows + more_rows, "hand_near"
-    separation = max(1, round(p.agreement_separation_s * rate))
-    score_views([r.view for r in regs], {r.view.frame: feats.image(r.view.frame) for r in regs}, separation)
-    if choose_view([r.view for r in regs], p.min_agreement, p.sharpness_tolerance)[0] is None:
-        # The views registered so far disagree (a hand over one of them): register the rest.
-        tried = {r["frame"] for r in rows}
-        rest = [c for c in pool if c[0] not in tried]
-        more, more_rows = _register(ctx, feats, cf, box_c, rest, limit=len(rest))
-        regs, rows = regs + more, rows + more_rows
-        score_views([r.view for r in regs], {r.view.frame: feats.image(r.view.frame) for r in regs}, separation)
+    first = fho + spread([c for c in strict if c[0] not in annotated], p.max_candidates, spacing)
+    near_pool = [c for c in loose if c[0] <= cf - round(p.near_margin_s * rate)]
+    regs, rows, path = gather_views(
+        feats, cf, box_c, first, near_pool, annotated, seed=ctx.seed, local_scale=p.local_scale,
+        chain_step=chain_step, min_box_iou=p.min_box_iou, views_scored=p.views_scored,
+        max_candidates=p.max_candidates, spacing=spacing, separation=max(1, round(p.agreement_separation_s * rate)),
+        min_agreement=p.min_agreement, sharpness_tolerance=p.sharpness_tolerance)
     chosen, why, rejected, views = select_view(
         [r.view for r in regs], rows, feats, cf, box_c, annotated=annotated, seed=ctx.seed,
         min_agreement=p.min_agreement, sharpness_tolerance=p.sharpness_tolerance,
@@ -174,21 +112,22 @@ def run(ctx) -> Outcome:
         max_chain_disagreement_px=p.max_chain_disagreement_px)
     if chosen is None:
         reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
-        return skip(reason, candidates=len(loose), clear_candidates=len(strict), tried=tried_first,
+        return skip(reason, candidates=len(loose), clear_candidates=len(strict), tried=len(first),
                     **{f"rejected_{k}": v for k, v in rejected.items()})
     f, box_p, H = chosen.frame, chosen.box, np.linalg.inv(chosen.H_to_contact)
     reg = next(r for r in regs if r.view is chosen)
     est, pa, pb = reg.estimate, reg.matches_contact, reg.matches_view  # the inlier matches, for QA
     img_p = feats.image(f)
     grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
-    obj_mask, obj_score, source_name, plate_numbers = _object_mask(ctx, feats, frames, cf, f, box_p, img_p, rate, H, box_c)
+    obj_mask, obj_score, source_name, plate_numbers = object_mask(
+        ctx.backend("segment"), feats, cf, f, box_p, box_c, img_p, H, use_plate=p.plate, union=p.plate_union,
+        region_scale=p.plate_region_scale, min_gap=round(p.plate_min_gap_s * rate), views=p.plate_views,
+        chain_step=chain_step, margin_px=p.hand_margin_px, min_diff=p.plate_min_diff,
+        min_area_ratio=p.plate_min_area_ratio, min_box_iou=p.plate_min_box_iou, seed=ctx.seed)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
-    # Into the object's own colours: not onto table seen through a ring handle the mask filled. Kept
-    # as a blob: the far-end functional point (functional, correspond) is chosen on it too.
-    solid = object_coloured(img_p, obj_mask)
-    # Where the fingers lie on the object at contact, seen in the clean view: the grasp (else the
-    # hand's contour points projected and snapped into the object).
+    solid = object_coloured(img_p, obj_mask)  # not the table seen through a ring handle; the blob is kept too
+    # Where the fingers lie on the object at contact, seen here: the grasp (else contour points snapped in).
     snapped, moved, grasp_source, covered_px = grasp_points(
         solid, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H, grasp,
         erode_px=p.snap_erode_px, min_frac=p.min_cover_frac)
@@ -201,12 +140,8 @@ def run(ctx) -> Outcome:
         "grasp_source": grasp_source, "covered_px": covered_px,
         "view_choice": why, "view_path": path,
     }
-    row = next(r for r in rows if r["frame"] == f)
-    numbers = {k: v for k, v in row.items() if isinstance(v, int | float) and k not in ("frame", "partner")}
-    numbers.update(frames_back=cf - f, candidates=len(loose), clear_candidates=len(strict), n_matches=est.n_matches, n_inliers=est.n_inliers,
-                   inlier_ratio=est.inlier_ratio, reproj_error_px=est.reproj_error_px,
-                   views_agreeing=sum(v.agreement is not None and v.agreement >= p.min_agreement for v in views),
-                   points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
+    numbers = view_numbers(reg, rows, views, p.min_agreement)
+    numbers.update(frames_back=cf - f, candidates=len(loose), clear_candidates=len(strict), points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
                    object_box_fill=float(obj_mask.sum()) / max(1.0, box_area(box_p)),
                    grasp_from_cover=int(grasp_source != "snapped_contour"),
                    annotated_candidates=sum(c[0] in annotated for c in loose), annotated_precontact=int(f in annotated),

@@ -13,10 +13,10 @@ import cv2
 import numpy as np
 
 from egomine.geometry.homography import check_homography
-from egomine.geometry.masks import box_mask, fill_holes, main_components
+from egomine.geometry.masks import box_mask, fill_holes, main_components, mask_box
 from egomine.mining import dets
-from egomine.mining.precontact import STARVED, RegionFeatures
-from egomine.types import Box, FrameDetections, box_area
+from egomine.mining.precontact import STARVED, HomographyConfig, RegionFeatures
+from egomine.types import Box, FrameDetections, box_area, box_iou
 
 
 def later_frames(frames: dict[int, FrameDetections], contact_frame: int, min_gap: int, k: int) -> list[int]:
@@ -78,3 +78,36 @@ def footprint_views(feats: RegionFeatures, frames: dict[int, FrameDetections], c
         else:
             views.append((feats.image(g), H_pg))
     return views, numbers
+
+
+def object_mask(seg, feats: RegionFeatures, cf: int, f: int, box_p: Box, box_c: Box, img_p: np.ndarray,
+                H_c_to_p: np.ndarray, *, use_plate: bool, union: bool, region_scale: float, min_gap: int,
+                views: int, chain_step: int, margin_px: float, min_diff: float, min_area_ratio: float,
+                min_box_iou: float, seed: int) -> tuple[np.ndarray, float, str, dict]:
+    """The object in the pre-contact frame ``f``: its footprint against later views where it has
+    gone as the segmenter's prior (united with the box-seeded mask where ``union``), else the
+    segmenter prompted with the box alone. A footprint not of a tool's size and place (an arm
+    crossing the box) is dropped. Returns (mask, score, source, numbers)."""
+    mask, numbers = None, {}
+    if use_plate:
+        # The footprint's homography wants many table features: a wider region than the take's.
+        if region_scale != feats.cfg.region_scale:  # else the take's features serve (computed once)
+            cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": region_scale})
+            feats = RegionFeatures(feats.source, feats.frames, box_p, cfg)
+        later, numbers = footprint_views(feats, feats.frames, cf, f, box_p, box_c, H_c_to_p, seed=seed,
+                                         min_gap=min_gap, k=views, chain_step=chain_step)
+        if len(later) >= 2:
+            mask, more = footprint_mask(img_p, later, box_p, margin_px=margin_px, min_diff=min_diff)
+            numbers.update(more)
+            # A tool's box is tight: its footprint fills it. An arm crossing the box does not.
+            footprint = mask_box(mask)
+            numbers["plate_box_iou"] = box_iou(footprint, box_p) if footprint else 0.0
+            if not (min_area_ratio <= more["plate_area_ratio"] <= 1.0 and numbers["plate_box_iou"] >= min_box_iou):
+                numbers["plate_rejected_area"] = 1
+                mask = None
+    seg.set_image(img_p)
+    obj = seg.predict(box=box_p, multimask=True, mask_prior=mask)
+    if mask is not None and union:
+        plain = seg.predict(box=box_p, multimask=True)
+        return obj.mask | plain.mask, max(obj.score, plain.score), "plate+segmenter", numbers
+    return obj.mask, obj.score, "plate" if mask is not None else "segmenter", numbers

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from egomine.geometry.homography import check_homography
-from egomine.mining.cleanview import ViewCandidate, choose_view
+from egomine.mining.cleanview import ViewCandidate, choose_view, score_views
 from egomine.mining.precontact import (
     STARVED,
     RegionFeatures,
@@ -23,6 +23,7 @@ from egomine.mining.precontact import (
     chain_disagreement_px,
     chain_frames,
     projected_box,
+    spread,
 )
 from egomine.types import Box
 
@@ -73,6 +74,41 @@ def register_views(feats: RegionFeatures, cf: int, box_c: Box, cands: list[tuple
     return views, rows
 
 
+def gather_views(feats: RegionFeatures, cf: int, box_c: Box, first: list[tuple[int, Box]],
+                 near: list[tuple[int, Box]], annotated: list[int], *, seed: int, local_scale: float,
+                 chain_step: int, min_box_iou: float, views_scored: int, max_candidates: int, spacing: int,
+                 separation: int, min_agreement: float, sharpness_tolerance: float
+                 ) -> tuple[list[Registered], list[dict], str]:
+    """Registered, scored views: ``first`` (clear of every tracked hand and arm, an annotated frame
+    first) until ``views_scored`` pass; where none but an annotated one registers (a hand waiting
+    beside a diagonal tool keeps its box on the tool's box for the whole window), ``near`` (frames
+    far enough before contact, whatever the boxes say, spread in time), where the pixels alone
+    decide; where the views registered so far disagree (a hand over one of them), the rest of the
+    pool. Returns (views, every candidate's numbers, the path: "clear_of_hands" or "hand_near")."""
+    def register(cands: list[tuple[int, Box]], limit: int) -> tuple[list[Registered], list[dict]]:
+        return register_views(feats, cf, box_c, cands, seed=seed, local_scale=local_scale,
+                              chain_step=chain_step, min_box_iou=min_box_iou, limit=limit)
+
+    def scored(regs: list[Registered]) -> None:
+        score_views([r.view for r in regs], {r.view.frame: feats.image(r.view.frame) for r in regs}, separation)
+
+    pool = first
+    regs, rows = register(pool, views_scored)
+    path = "clear_of_hands"
+    if not [r for r in regs if r.view.frame not in annotated]:
+        pool = spread([c for c in near if c[0] not in {q[0] for q in pool}], max_candidates, spacing)
+        more, more_rows = register(pool, views_scored)
+        regs, rows, path = regs + more, rows + more_rows, "hand_near"
+    scored(regs)
+    if choose_view([r.view for r in regs], min_agreement, sharpness_tolerance)[0] is None:
+        tried = {r["frame"] for r in rows}
+        rest = [c for c in pool if c[0] not in tried]
+        more, more_rows = register(rest, len(rest))
+        regs, rows = regs + more, rows + more_rows
+        scored(regs)
+    return regs, rows, path
+
+
 def select_view(views: list[ViewCandidate], rows: list[dict], feats: RegionFeatures, cf: int, box_c: Box, *,
                 annotated: list[int], seed: int, min_agreement: float, sharpness_tolerance: float,
                 chain_max: int, chain_links: int, max_chain_disagreement_px: float
@@ -105,3 +141,15 @@ def select_view(views: list[ViewCandidate], rows: list[dict], feats: RegionFeatu
         row.update(sharpness=round(v.sharpness, 2), agreement=None if v.agreement is None else round(v.agreement, 4),
                    partner=v.partner)
     return chosen, why, rejected, pool
+
+
+def view_numbers(chosen: Registered, rows: list[dict], views: list[ViewCandidate], min_agreement: float) -> dict:
+    """The chosen view's numbers for the record: its candidate row's, its direct estimate's, and how
+    many views agreed."""
+    row = next(r for r in rows if r["frame"] == chosen.view.frame)
+    est = chosen.estimate
+    numbers = {k: v for k, v in row.items() if isinstance(v, int | float) and k not in ("frame", "partner")}
+    numbers.update(n_matches=est.n_matches, n_inliers=est.n_inliers, inlier_ratio=est.inlier_ratio,
+                   reproj_error_px=est.reproj_error_px,
+                   views_agreeing=sum(v.agreement is not None and v.agreement >= min_agreement for v in views))
+    return numbers

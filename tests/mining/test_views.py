@@ -8,9 +8,9 @@ import numpy as np
 
 from egomine.geometry.homography import HomographyLimits, homography_error_px
 from egomine.mining.contact import grasp_points
-from egomine.mining.plate import footprint_views
+from egomine.mining.plate import footprint_views, object_mask
 from egomine.mining.precontact import HomographyConfig, RegionFeatures
-from egomine.mining.views import register_views, select_view
+from egomine.mining.views import gather_views, register_views, select_view, view_numbers
 from egomine.types import FrameDetections, ObjectDetection
 
 SIZE = (456, 256)
@@ -109,3 +109,63 @@ def test_grasp_points_fall_back_to_snapping_where_the_hand_covers_nothing():
     pts, moved, source, covered = grasp_points(solid, hand, (240, 100, 275, 140), np.eye(3), projected,
                                                erode_px=2, min_frac=0.03)
     assert source != "snapped_contour" and covered > 0 and (pts[:, 0] >= 238).all()
+
+
+def test_views_disagreeing_at_first_make_the_rest_of_the_pool_registered():
+    source = _Source()
+    source.covered = {96}
+    feats = _feats(source)
+    first = [(f, TOOL) for f in (96, 93, 90)]
+    regs, rows, path = gather_views(feats, 100, TOOL, first, [], [], seed=0, local_scale=3.0, chain_step=6,
+                                    min_box_iou=0.5, views_scored=2, max_candidates=4, spacing=3,
+                                    separation=2, min_agreement=0.8, sharpness_tolerance=0.5)
+    # 96 (a hand over the tool) and 93 disagree, so 90 is registered too, and 93 agrees with it.
+    assert path == "clear_of_hands" and [r.view.frame for r in regs] == [96, 93, 90]
+    assert all(r.view.agreement is not None for r in regs)
+    numbers = view_numbers(regs[1], rows, [r.view for r in regs], 0.8)
+    assert numbers["n_inliers"] >= 15 and numbers["views_agreeing"] >= 2 and "frame" not in numbers
+
+
+def test_where_no_view_clear_of_hands_registers_the_views_near_the_hand_are_tried():
+    feats = _feats(_Source())
+    near = [(f, TOOL) for f in (90, 88, 86, 84, 82)]
+    regs, rows, path = gather_views(feats, 100, TOOL, [], near, [], seed=0, local_scale=3.0, chain_step=6,
+                                    min_box_iou=0.5, views_scored=2, max_candidates=2, spacing=4,
+                                    separation=2, min_agreement=0.8, sharpness_tolerance=0.5)
+    # Spread in time (at most 2, at least 4 frames apart), nearest first.
+    assert path == "hand_near" and [r.view.frame for r in regs] == [90, 86]
+
+
+class _TakenSource(_Source):
+    """The tool is gone from frame 110 on: its place shows the table."""
+
+    def __init__(self):
+        super().__init__()
+        rng = np.random.default_rng(1)
+        self.table = cv2.GaussianBlur(rng.integers(0, 255, (SIZE[1], SIZE[0], 3), np.uint8), (0, 0), 1.2)
+        self.table[:100], self.table[140:] = self.base[:100], self.base[140:]
+        self.table[:, :190], self.table[:, 270:] = self.base[:, :190], self.base[:, 270:]
+
+    def read(self, f: int) -> np.ndarray:
+        if f < 110:
+            return super().read(f)
+        return cv2.warpPerspective(self.table, _shift(f), SIZE, borderMode=cv2.BORDER_REFLECT)
+
+
+def test_the_object_mask_is_seeded_by_the_footprint_the_tool_leaves():
+    from egomine.backends.segment.classical import ClassicalSegmenter
+    from egomine.geometry.masks import box_mask, mask_iou
+
+    feats = _feats(_TakenSource())
+    img = feats.image(90)
+    kw = dict(union=True, region_scale=6.0, min_gap=10, views=2, chain_step=6, margin_px=6.0, min_diff=18.0,
+              min_area_ratio=0.08, min_box_iou=0.5, seed=0)
+    truth = box_mask(img.shape[:2], (205.0, 112.5, 265.0, 132.5))  # the tool, seen in frame 90
+    box_p = (201.0, 108.5, 269.0, 136.5)  # its box there, with a detector's slack
+    mask, _, source, numbers = object_mask(ClassicalSegmenter(), feats, 100, 90, box_p, TOOL, img, _shift(90),
+                                           use_plate=True, **kw)
+    assert source == "plate+segmenter" and numbers["plate_views"] == 2
+    assert mask_iou(mask, truth) > 0.6
+    _, _, plain, numbers = object_mask(ClassicalSegmenter(), feats, 100, 90, box_p, TOOL, img, _shift(90),
+                                       use_plate=False, **kw)
+    assert plain == "segmenter" and numbers == {}
