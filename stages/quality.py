@@ -12,8 +12,13 @@ from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.mining import dets
 from egomine.mining.precontact import homography_config
-from egomine.qa.evidence import mask_stability, photometric_agreement, points_in_masks, stored_transfer_px
 from egomine.quality import factors, quality
+from egomine.quality.evidence import (
+    mask_stability,
+    photometric_agreement,
+    points_in_masks,
+    stored_transfer_px,
+)
 from egomine.types import box_area, box_intersection
 
 NAME = "quality"

@@ -1,2 +1,2 @@
-"""Annotation QA: rerun recordings (recording), the HTML run report (report), review decisions (review),
-recomputed quality evidence (evidence) and their CLI commands (cli)."""
+"""Annotation QA: rerun recordings (recording), the HTML run report (report), review decisions (review)
+and their CLI commands (cli). The recomputed quality evidence is in egomine.quality.evidence."""
