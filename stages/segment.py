@@ -8,7 +8,7 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.geometry.segmentation import object_coloured
-from egomine.mining.parts import disjoint, prompt_points
+from egomine.mining.parts import segment_parts
 
 NAME = "segment"
 VERSION = 4
@@ -29,14 +29,10 @@ def run(ctx) -> Outcome:
     grasp = np.asarray(pre["grasp_points"], np.float64).reshape(-1, 2)
     func = np.asarray([cor["point"]], np.float64)
     box = tuple(pre["object_box"])
-    seg = ctx.backend("segment")
     image = ctx.dataset.frames(ctx.item.data["video_id"]).read(pre["precontact_frame"])
-    seg.set_image(image)
     # The object mask precontact found (and snapped the grasp points into) is the prior of both parts.
     prior = png_to_mask(ctx.inputs["precontact"].blob("object_mask"))
-    g = seg.predict(*prompt_points(grasp, func), box=box, multimask=True, mask_prior=prior)
-    f = seg.predict(*prompt_points(func, grasp), box=box, multimask=True, mask_prior=prior)
-    gm, fm = disjoint(g.mask, f.mask, grasp, func)
+    g, f, gm, fm = segment_parts(ctx.backend("segment"), image, grasp, func, box, prior)
     if ctx.params.drop_see_through:
         solid = object_coloured(image, gm | fm, k=ctx.params.colour_clusters, ring_px=ctx.params.surround_px)
         gm, fm = gm & solid, fm & solid

@@ -4,10 +4,28 @@ from __future__ import annotations
 
 import numpy as np
 
+from egomine.backends.base import Segmenter, SegmentResult
 from egomine.geometry.masks import largest_component
+from egomine.types import Box
+
+
+def segment_parts(seg: Segmenter, image: np.ndarray, grasp: np.ndarray, func: np.ndarray, box: Box,
+                  prior: np.ndarray | None = None) -> tuple[SegmentResult, SegmentResult, np.ndarray, np.ndarray]:
+    """The two parts of the object in ``box``, from one embedding of ``image``: graspable with the
+    grasp points positive and the functional points negative, functional the other way round, then
+    made disjoint. ``prior``: where the object is known to lie. Returns (graspable result,
+    functional result, graspable mask, functional mask); the results keep the segmenter's scores.
+    The segment stage and the quality evidence (the same prompts in neighbouring frames) both call
+    it, so the check re-segments exactly as the stage did."""
+    seg.set_image(image)
+    g = seg.predict(*prompt_points(grasp, func), box=box, multimask=True, mask_prior=prior)
+    f = seg.predict(*prompt_points(func, grasp), box=box, multimask=True, mask_prior=prior)
+    gm, fm = disjoint(g.mask, f.mask, grasp, func)
+    return g, f, gm, fm
 
 
 def prompt_points(positives: np.ndarray, negatives: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positive then negative points, and their labels (1, 0), as a segmenter prompt."""
     pts = np.concatenate([positives, negatives]).astype(np.float64)
     labels = np.concatenate([np.ones(len(positives), np.int64), np.zeros(len(negatives), np.int64)])
     return pts, labels

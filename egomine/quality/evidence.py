@@ -18,7 +18,7 @@ import numpy as np
 from egomine.geometry.homography import project_points
 from egomine.geometry.masks import dilate, mask_iou
 from egomine.mining import dets
-from egomine.mining.parts import disjoint, prompt_points
+from egomine.mining.parts import segment_parts
 from egomine.mining.precontact import HomographyConfig, masked_homography, projected_box
 from egomine.types import Box, FrameDetections, box_intersection
 
@@ -97,10 +97,7 @@ def mask_stability(read: Callable[[int], np.ndarray], frames: dict[int, FrameDet
             tried[str(n)] = "hand_near_object"
             continue
         gp, fp = project_points(est.H, grasp), project_points(est.H, func)
-        segmenter.set_image(img_n)
-        g = segmenter.predict(*prompt_points(gp, fp), box=box_n, multimask=True).mask
-        f = segmenter.predict(*prompt_points(fp, gp), box=box_n, multimask=True).mask
-        g, f = disjoint(g, f, gp, fp)
+        _, _, g, f = segment_parts(segmenter, img_n, gp, fp, box_n)  # as the segment stage, without its prior
         back = np.linalg.inv(est.H)
         warp = [cv2.warpPerspective(m.astype(np.uint8), back, (w, h), flags=cv2.INTER_NEAREST) > 0 for m in (g, f)]
         ious_g.append(mask_iou(warp[0], masks[0]))
