@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from egomine.engine.context import Params, StageResult
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.mining import dets
-from egomine.mining.precontact import homography_config
+from egomine.mining.precontact import HomographyConfig, homography_config
 from egomine.quality import factors, quality
 from egomine.quality.evidence import (
     mask_stability,
@@ -40,6 +41,23 @@ def _hand_overlap(frame_dets, box) -> float:
     return max([box_area(b) / max(box_area(box), 1e-6) for b in inter if b] or [0.0])
 
 
+def _homography_config(pre: StageResult) -> HomographyConfig:
+    """The homography settings the precontact result was computed with: its record keeps the
+    parameters its key was built from (and this stage's key includes that key), so the checks
+    follow a manifest's precontact overrides without reading another stage's parameters."""
+    return homography_config(Params(pre.record.material["params"]))
+
+
+def _snap_distance_rel(pre: dict, grasp: np.ndarray, box) -> float:
+    """Median distance of the grasp points from the nearest projected contour point, relative to
+    the box diagonal (hand_cover points are sampled over the covered region, so their count and
+    order need not match the contour's)."""
+    proj = np.asarray(pre["grasp_points_projected"], np.float64).reshape(-1, 2)
+    moved = np.sqrt(((grasp[:, None] - proj[None]) ** 2).sum(-1)).min(1) if len(proj) else np.zeros(0)
+    diag = float(np.hypot(box[2] - box[0], box[3] - box[1]))
+    return float(np.median(moved)) / max(diag, 1e-6) if len(moved) else 0.0
+
+
 def run(ctx) -> Outcome:
     p = ctx.params
     det, con, pre_r = ctx.inputs["detect"].data, ctx.inputs["contact"], ctx.inputs["precontact"]
@@ -53,22 +71,18 @@ def run(ctx) -> Outcome:
     func = np.asarray([cor["point"]], np.float64)
     hands_c = [h.box for h in frames[cf].hands] if cf in frames else []
     hands_p = [h.box for h in frames[pf].hands] if pf in frames else []
-    # How far each grasp point lies from the nearest projected contour point (hand_cover points are
-    # sampled over the covered region, so their count and order need not match the contour's).
-    proj = np.asarray(pre["grasp_points_projected"], np.float64).reshape(-1, 2)
-    moved = np.sqrt(((grasp[:, None] - proj[None]) ** 2).sum(-1)).min(1) if len(proj) else np.zeros(0)
-    diag = float(np.hypot(box[2] - box[0], box[3] - box[1]))
-    pre_params = ctx.run.params("precontact")
-    stab = mask_stability(source.read, frames, pf, box, masks, grasp, func, ctx.backend("segment"),
-                          homography_config(pre_params), ctx.seed, offsets=[round(o * det['frame_rate']) or -1 for o in p.neighbour_offsets_s],
-                          hand_clearance_px=p.hand_clearance_px)
+    cfg = _homography_config(pre_r)
+    # The same prompts re-segmented in neighbouring frames, carried there by a fresh homography.
+    offsets = [round(o * det["frame_rate"]) or -1 for o in p.neighbour_offsets_s]
+    stab = mask_stability(source.read, frames, pf, box, masks, grasp, func, ctx.backend("segment"), cfg,
+                          ctx.seed, offsets=offsets, hand_clearance_px=p.hand_clearance_px)
     evidence = {
         "stored_transfer_px": stored_transfer_px(H, pre["matches_contact"], pre["matches_pre"]),
         "photometric_ncc": photometric_agreement(source.read(cf), source.read(pf), H, box, hands_c + hands_p,
-                                                 pre_params.region_scale, pre_params.hand_margin_px),
+                                                 cfg.region_scale, cfg.hand_margin_px),
         "hand_overlap": _hand_overlap(frames.get(pf), box),
         "prompts_in_masks": points_in_masks(*masks, grasp, func, p.prompt_tolerance_px),
-        "snap_distance_rel": float(np.median(moved)) / max(diag, 1e-6) if len(moved) else 0.0,
+        "snap_distance_rel": _snap_distance_rel(pre, grasp, box),
         "graspable_iou": stab["graspable_iou"], "functional_iou": stab["functional_iou"],
         "neighbours_used": stab["neighbours_used"],
     }

@@ -72,3 +72,28 @@ def test_quality_without_evidence_and_one_bad_factor():
     weak = factors({**pre, "chain_disagreement_px": 12.0}, seg, {"method": "same_frame"}, {"points": 5})
     assert quality(weak) < quality(good) and 0.0 < quality(good) <= 1.0
     assert quality({}) == 0.0
+
+
+def _evidence(m) -> dict[str, dict]:
+    run, items = manifest_items(m)
+    res = {it.id: item_results(run, it).get("quality") for it in items}
+    return {i: q.data["evidence"] for i, q in res.items() if q is not None and q.ok}
+
+
+def test_the_checks_use_the_homography_settings_precontact_ran_with(mined, tmp_path):
+    """quality reads precontact's settings from its record (the parameters its key was built from),
+    not from the manifest: here one record says a narrower region than the manifest's."""
+    before = _evidence(mined)
+    m2 = make_manifest(mined.dataset_root, tmp_path / "store")
+    shutil.copytree(mined.store_path, m2.store_path, dirs_exist_ok=True)
+    shutil.rmtree(m2.store_path / "records" / "quality")
+    run, items = manifest_items(m2)
+    item = next(it for it in items if it.id in before)
+    pre = item_results(run, item)["precontact"].record
+    params = {**pre.material["params"], "region_scale": 1.5}
+    run.store.write_record(ResultRecord(**{**pre.__dict__, "material": {**pre.material, "params": params}}))
+    runner.run_pipeline(m2, "quality", progress=False)
+    after = _evidence(m2)
+    assert set(after) == set(before)
+    assert after[item.id]["photometric_ncc"] != before[item.id]["photometric_ncc"]
+    assert all(after[i] == before[i] for i in after if i != item.id)
