@@ -11,11 +11,13 @@ from egomine.mining.cleanview import (
     ViewCandidate,
     arm_polygon,
     choose_view,
+    entry_edge,
     hand_track,
     region_agreement,
     score_views,
     sharpness,
     touches,
+    wrist_point,
 )
 from egomine.mining.precontact import candidate_frames
 from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection
@@ -96,6 +98,18 @@ def test_the_arm_runs_to_the_bottom_edge_even_for_a_hand_at_the_top_and_widens_t
     # A hand at a side edge in the upper half has its arm come in from that side.
     side = arm_polygon((0.0, 40.0, 30.0, 80.0), SIZE, HandSide.LEFT)
     assert side[:, 0].min() == 0.0 and side[:, 1].max() <= 80.0
+
+
+def test_the_arm_enters_from_the_bottom_unless_the_hand_touches_a_side_in_the_upper_half():
+    w, h = SIZE
+    assert entry_edge((150.0, 5.0, 180.0, 35.0), SIZE) == "bottom"  # a hand at the top, away from the sides
+    assert entry_edge((0.0, 40.0, 30.0, 80.0), SIZE) == "left"
+    assert entry_edge((w - 30.0, 40.0, w - 1.0, 80.0), SIZE) == "right"
+    assert entry_edge((0.0, 150.0, 30.0, 190.0), SIZE) == "bottom"  # at the side, but in the lower half
+    box = (100.0, 40.0, 140.0, 80.0)
+    assert wrist_point(box, SIZE) == (120.0, 80.0)  # the middle of the side facing the bottom edge
+    assert wrist_point((0.0, 40.0, 30.0, 80.0), SIZE) == (0.0, 60.0)
+    assert wrist_point((w - 30.0, 40.0, w - 1.0, 80.0), SIZE) == (w - 1.0, 60.0)
 
 
 def _table(seed: int = 0) -> np.ndarray:

@@ -11,6 +11,7 @@ from egomine.mining.contact import (
     fingers_mask,
     grasp_from_cover,
     grasp_points_in,
+    wrappable,
 )
 
 SHAPE = (256, 456)
@@ -75,3 +76,16 @@ def test_a_hand_that_covers_nothing_gives_no_points_and_the_contour_path_still_w
     hand, box = _hand_on_handle()
     pts, path, _ = contact_points(hand, (220, 100, 250, 130), n_sample=20, n_keep=5, min_points=3)
     assert path == "contour" and len(pts) == 5
+
+
+def test_only_the_thin_parts_of_a_mask_can_be_wrapped():
+    obj, handle = _cup()
+    thin = wrappable(obj, width_px=10.0)
+    ys, xs = np.nonzero(handle)
+    away = np.hypot(xs - 200, ys - 120) > 40  # the loop beyond its joints with the body
+    assert thin[ys[away], xs[away]].all()
+    body = np.zeros(SHAPE, np.uint8)
+    cv2.circle(body, (200, 120), 30, 1, -1)
+    assert not thin[body.astype(bool)].any()  # the body, rim included: its interior is near
+    assert not (thin & ~obj).any()
+    assert not wrappable(obj, width_px=3.0).any()  # the loop is 4 px wide: nothing is thinner than 3 px

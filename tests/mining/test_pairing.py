@@ -14,7 +14,7 @@ from egomine import vocab
 from egomine.errors import EgomineError, InputError
 from egomine.io.ego4d import read_ego4d_narrations
 from egomine.io.epic import ClassTable, read_classes, read_narrations
-from egomine.mining.pairing import Pairer, format_decisions, pair_video
+from egomine.mining.pairing import Pairer, format_decisions, pair_video, summarize
 from egomine.types import Narration
 
 REPO = Path(__file__).resolve().parents[2]
@@ -274,3 +274,27 @@ def test_any_sequence_pairs_without_crossing_a_put_down(seq):
         assert not [n for n in between if (n.narration.split() + ["", "", ""])[2 if n.verb == "put-down" else 1]
                     == d.tool and n.verb in ("put-down", "wash")]
         assert d.use.start_sec > d.take.start_sec
+
+
+def test_parse_gives_each_noun_its_role_by_the_preposition_before_it():
+    pairer = Pairer(vocab.default())
+    (n,) = rows((0, "stir soup in pan with spoon", "stir", "soup", "pan", "spoon"))
+    parsed = pairer.parse(n, "spoon")
+    roles = {m.word: (m.role, m.tool, m.mine) for m in parsed.mentions}
+    assert roles == {"soup": ("object", None, False), "pan": ("receptacle", "pan", False),
+                     "spoon": ("instrument", "spoon", True)}
+    assert not parsed.pronoun and parsed.has_object and [m.word for m in parsed.of("spoon")] == ["spoon"]
+    # Of two nouns in a row the last is the head: "pan lid" is a lid, no pan.
+    (n,) = rows((0, "put pan lid down", "put", "lid"))
+    assert [(m.word, m.tool) for m in pairer.parse(n, "pan").mentions] == [("pan", None), ("lid", None)]
+    # A pronoun object, and nothing taken as the held tool when ``mine`` is off.
+    (n,) = rows((0, "put it on the plate", "put", "plate"))
+    parsed = pairer.parse(n)
+    assert parsed.pronoun and parsed.has_object and [m.role for m in parsed.mentions] == ["receptacle"]
+    (n,) = rows((0, "wash spoon", "wash", "spoon"))
+    assert pairer.parse(n, "spoon", mine=False).of("spoon") == []
+
+
+def test_summarize_counts_the_takes_by_how_they_ended():
+    items = [{"pairing": {"code": c}} for c in ("paired", "ended_by_release", "paired")] + [{}]
+    assert summarize(items) == "4 takes of tools: ? 1, ended_by_release 1, paired 2"
