@@ -1,7 +1,8 @@
 """contact: the contact frame of a take, the active hand, its mask and the contact points.
 
 The contact frame is the first frame from the narration start (minus a tolerance) where the
-active hand is in portable/stationary contact and overlaps its object's box; the active hand is
+active hand is in portable/stationary contact and overlaps its object's box, a contact state the
+next frames do not keep passed over as flicker (egomine.mining.contactframe); the active hand is
 the one with the most contact votes in the window (portable counts more than stationary). An
 annotated contact frame (Ego4D FHO, egomine.mining.critical) is taken instead where its hand
 meets its object; ``contact_source`` says which path was taken.
@@ -13,8 +14,8 @@ from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import mask_to_png
 from egomine.mining import dets
 from egomine.mining.contact import contact_points
+from egomine.mining.contactframe import first_contact, overlap_box
 from egomine.mining.critical import annotated_contact
-from egomine.types import box_intersection
 
 NAME = "contact"
 VERSION = 4
@@ -46,29 +47,18 @@ def run(ctx) -> Outcome:
         side, votes = dets.vote_active_side(search, p.portable_weight, p.stationary_weight)
     if side is None:
         return skip("no_contact_state", frames_searched=len(search), **votes)
-    persist = max(1, round(p.persist_s * det["frame_rate"]))
-    flickers = 0
-    for i, d in enumerate(search):
-        hand = dets.hand_of(d, side)
-        if not dets.in_contact(hand):
-            continue
-        # A contact state that the following frames do not keep is detector flicker, not the take.
-        later = [dets.hand_of(e, side) for e in search[i + 1:i + 1 + persist]]
-        later = [h for h in later if h is not None]
-        if annotated is None and later and sum(map(dets.in_contact, later)) < 0.5 * len(later):
-            flickers += 1
-            continue
-        obj = dets.contact_object(hand, d.objects, p.overlap_margin_px)
-        if obj is not None:
-            break
-    else:
+    # A contact state that the following frames do not keep is detector flicker, not the take; an
+    # annotated contact frame is human-checked and taken as it is.
+    found, flickers = first_contact(search, side, persist=max(1, round(p.persist_s * det["frame_rate"])),
+                                    margin_px=p.overlap_margin_px, check_flicker=annotated is None)
+    if found is None:
         return skip("no_contact_frame", frames_searched=len(search), side=int(side), **votes)
+    d, hand, obj = found.frame, found.hand, found.object
     image = ctx.dataset.frames(ctx.item.data["video_id"]).read(d.frame)
     seg = ctx.backend("segment")
     seg.set_image(image)
     hand_seg = seg.predict(box=hand.box, multimask=True)
-    overlap = dets.expand_box(box_intersection(dets.expand_box(hand.box, p.overlap_margin_px), obj.box),
-                             p.overlap_margin_px, det["size"])
+    overlap = overlap_box(hand.box, obj.box, p.overlap_margin_px, det["size"])
     points, path, numbers = contact_points(hand_seg.mask, overlap, n_sample=p.n_sample, n_keep=p.n_keep,
                                            min_points=p.min_contour_points)
     data = {

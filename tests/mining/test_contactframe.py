@@ -1,0 +1,52 @@
+"""The contact frame of a take on crafted detections: flicker passed over, annotated frames taken as
+they are, and the overlap box (egomine.mining.contactframe)."""
+
+from __future__ import annotations
+
+from egomine.mining.contactframe import first_contact, overlap_box
+from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection
+
+TOOL = (100.0, 100.0, 140.0, 120.0)
+HAND = (80.0, 95.0, 101.0, 125.0)  # overlaps the tool by 1 px; the offset points at the tool
+P, N = HandState.PORTABLE_OBJECT, HandState.NO_CONTACT
+
+
+def _frame(f: int, state, side=HandSide.RIGHT, objects=(TOOL,)) -> FrameDetections:
+    hand = HandDetection(HAND, 0.9, state, side, (29.5, 0.0))
+    return FrameDetections(f, (hand,), tuple(ObjectDetection(b, 0.9) for b in objects))
+
+
+def _search(states: str) -> list[FrameDetections]:
+    """One frame per letter from frame 10: P in contact, N not, - no hand detected."""
+    return [FrameDetections(10 + i) if s == "-" else _frame(10 + i, P if s == "P" else N)
+            for i, s in enumerate(states)]
+
+
+def test_the_first_contact_that_the_next_frames_keep_is_the_contact_frame():
+    found, flickers = first_contact(_search("NNPPPP"), HandSide.RIGHT, persist=3, margin_px=2.0)
+    assert found.frame.frame == 12 and flickers == 0
+    assert found.hand.state == P and found.object.box == TOOL
+    # One frame of contact state among no-contact frames is flicker; frames without the hand do not vote.
+    found, flickers = first_contact(_search("PNNNP-P"), HandSide.RIGHT, persist=3, margin_px=2.0)
+    assert found.frame.frame == 14 and flickers == 1
+    # The last frame searched has nothing after it to disagree.
+    assert first_contact(_search("NNNP"), HandSide.RIGHT, persist=3, margin_px=2.0)[0].frame.frame == 13
+
+
+def test_an_annotated_contact_frame_is_not_checked_for_flicker():
+    search = _search("PNNN")
+    assert first_contact(search, HandSide.RIGHT, persist=3, margin_px=2.0)[0] is None
+    found, flickers = first_contact(search, HandSide.RIGHT, persist=3, margin_px=2.0, check_flicker=False)
+    assert found.frame.frame == 10 and flickers == 0
+
+
+def test_no_contact_frame_without_the_active_hand_meeting_its_object():
+    assert first_contact(_search("PPPP"), HandSide.LEFT, persist=3, margin_px=2.0) == (None, 0)
+    far = [_frame(f, P, objects=((300.0, 100.0, 340.0, 120.0),)) for f in range(10, 14)]
+    assert first_contact(far, HandSide.RIGHT, persist=3, margin_px=2.0) == (None, 0)
+
+
+def test_the_overlap_box_grows_the_hand_before_and_the_result_after_inside_the_frame():
+    # A hand that only touches the tool's edge still overlaps it through the margin.
+    assert overlap_box((80.0, 95.0, 100.0, 125.0), TOOL, 4.0, (456, 256)) == (96.0, 96.0, 108.0, 124.0)
+    assert overlap_box((0.0, 0.0, 20.0, 20.0), (0.0, 0.0, 10.0, 10.0), 4.0, (456, 256)) == (0.0, 0.0, 14.0, 14.0)
