@@ -40,12 +40,7 @@ def run(ctx) -> Outcome:
         if not frames:
             return skip("window_outside_video", which=which, start_frame=clip["start_frame"],
                         num_frames=source.num_frames)
-        got = {}
-        for f in frames:
-            d = det_source.get(f)
-            hands = [h for h in d.hands if h.score >= ctx.params.hand_min_score]
-            objects = [o for o in d.objects if o.score >= ctx.params.object_min_score]
-            got[str(f)] = dets.to_json(type(d)(f, tuple(hands), tuple(objects)))
+        got = dets.stored_window(det_source, frames, ctx.params.hand_min_score, ctx.params.object_min_score)
         out[which] = got
         counts[f"{which}_frames"] = len(frames)
         counts[f"{which}_frames_with_hands"] = sum(1 for v in got.values() if v["hands"])

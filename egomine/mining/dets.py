@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +18,9 @@ from egomine.types import (
     box_area,
     box_intersection,
 )
+
+if TYPE_CHECKING:
+    from egomine.io.dataset import DetectionSource
 
 CONTACT_STATES = (HandState.PORTABLE_OBJECT, HandState.STATIONARY_OBJECT)
 
@@ -38,6 +42,20 @@ def from_json(frame: int, d: dict) -> FrameDetections:
                                 tuple(h["offset"])) for h in d["hands"])
     objects = tuple(ObjectDetection(tuple(o["box"]), o["score"]) for o in d["objects"])
     return FrameDetections(frame, hands, objects)
+
+
+def stored_window(source: DetectionSource, frames: Iterable[int], hand_min_score: float,
+                  object_min_score: float) -> dict[str, dict]:
+    """The detections of ``frames`` from ``source`` (its ``get(frame)``) with the hands and objects
+    scoring below the thresholds dropped, as the ``detect`` stage stores them (``to_json``, keyed
+    by the frame number as a string)."""
+    got = {}
+    for f in frames:
+        d = source.get(f)
+        hands = [h for h in d.hands if h.score >= hand_min_score]
+        objects = [o for o in d.objects if o.score >= object_min_score]
+        got[str(f)] = to_json(type(d)(f, tuple(hands), tuple(objects)))
+    return got
 
 
 def load_window(data: dict, which: str) -> dict[int, FrameDetections]:

@@ -102,3 +102,16 @@ def test_the_feature_mask_is_the_region_less_the_hands_grown_by_the_margin():
     # A hand partly outside the frame is cut where it lies, not wrapped around.
     edge = dets.feature_mask((50, 100), [(-10.0, -10.0, 5.0, 5.0)], 0.0)
     assert not edge[:6, :6].any() and edge[49, 99] and edge[:, 6:].all()
+
+
+def test_a_stored_window_drops_low_scores_and_reads_back_per_frame():
+    class Source:
+        def get(self, f: int) -> FrameDetections:
+            return FrameDetections(f, (_hand(TOOL, score=0.4), _hand(TOOL, score=0.6, side=HandSide.LEFT)),
+                                   (ObjectDetection(TOOL, 0.5), ObjectDetection((0.0, 0.0, 5.0, 5.0), 0.3)))
+
+    got = dets.stored_window(Source(), [3, 4], hand_min_score=0.5, object_min_score=0.5)
+    assert list(got) == ["3", "4"]
+    back = dets.load_window({"take": json.loads(json.dumps(got))}, "take")
+    assert [h.score for h in back[3].hands] == [0.6] and [o.box for o in back[4].objects] == [TOOL]
+    assert back[4].frame == 4
