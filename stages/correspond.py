@@ -1,5 +1,6 @@
 """correspond: the functional point carried from the tool-use pre-contact frame into the take
-pre-contact frame, by correspondence inside the two object boxes (the correspond backend)."""
+pre-contact frame, by correspondence inside the two object boxes (the correspond backend), checked
+and moved onto the part by egomine.mining.functional."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import numpy as np
 
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
-from egomine.geometry.sampling import far_end_point, farthest_mask_point, snap_into_mask
+from egomine.geometry.sampling import far_end_point, snap_into_mask
+from egomine.mining.functional import FAR_FRAC, inset_toward, too_near_grasp
 
 NAME = "correspond"
 VERSION = 7
@@ -18,7 +20,7 @@ PARAMS = {
     "inset_frac": 0.1,  # a matched point moves this fraction of the way toward the mean grasp point
     "min_separation_frac": 0.5,  # a match nearer the grasp points than this share of the farthest
     # object point's distance is replaced by the far-end point
-    "far_frac": 0.3,  # the far end, as in the functional stage
+    "far_frac": FAR_FRAC,  # the far end, as in the functional stage
 }
 
 
@@ -34,22 +36,16 @@ def run(ctx) -> Outcome:
                                                     tuple(pre.data["object_box"]))
         point, method, score = res.point, res.method, res.score
     grasp = np.asarray(pre.data["grasp_points"], np.float64)
-    if method != "same_frame" and len(grasp):
-        # A cross-clip match that lands near the grasp points contradicts the tool's layout (grasp
-        # and function at opposite ends, seed 5.2.1): keep the farthest-sampling point instead.
-        far = np.asarray(farthest_mask_point(mask, grasp), np.float64)
-        centre = grasp.mean(0)
-        ratio = float(np.linalg.norm(np.asarray(point) - centre) / max(1e-6, np.linalg.norm(far - centre)))
-        if ratio < ctx.params.min_separation_frac:
-            # The same far-end point as the functional stage's fallback (the middle of the far end).
-            far_end = far_end_point(png_to_mask(pre.blob("object_solid")), grasp, ctx.params.far_frac)
-            point, method, score = far_end, f"farthest_guard({method})", min(score, 0.5)
-    # A matched point is the functional part's extreme pixel (nearest the target); a prompt there sits
-    # on the outline, often in a gap (between tines). A little way back toward the grasp points it
-    # lies on the part itself. A far-end point (take frame, or the guard's) is already inside.
+    if method != "same_frame" and len(grasp) and too_near_grasp(point, grasp, mask, ctx.params.min_separation_frac):
+        # A cross-clip match near the grasp points contradicts the tool's layout: the same far-end
+        # point as the functional stage's fallback (the middle of the far end) instead.
+        far_end = far_end_point(png_to_mask(pre.blob("object_solid")), grasp, ctx.params.far_frac)
+        point, method, score = far_end, f"farthest_guard({method})", min(score, 0.5)
+    # A matched point sits on the functional part's outline: moved in toward the grasp points. A
+    # far-end point (take frame, or the guard's) is already inside.
     inset = np.asarray(point, np.float64)
     if len(grasp) and method != "same_frame" and not method.startswith("farthest_guard"):
-        inset = inset + ctx.params.inset_frac * (grasp.mean(0) - inset)
+        inset = inset_toward(inset, grasp, ctx.params.inset_frac)
     snapped, moved = snap_into_mask(inset[None], mask, ctx.params.snap_erode_px)
     dist = float(np.min(np.hypot(*(grasp - snapped[0]).T))) if len(grasp) else float("nan")
     return ok({"point": snapped[0], "raw_point": point, "method": method, "score": score, "path": fun["path"]},

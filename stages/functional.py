@@ -14,13 +14,14 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.geometry.sampling import far_end_point
+from egomine.mining.functional import FAR_FRAC
 
 NAME = "functional"
 VERSION = 3
 INPUTS = ("tooluse", "precontact")
 OPTIONAL_INPUTS = ("tooluse",)
 PARAMS = {
-    "far_frac": 0.3,  # the far end: object pixels beyond this share of the farthest distance from the grasp
+    "far_frac": FAR_FRAC,  # the far end: object pixels beyond this share of the farthest distance from the grasp
 }
 
 

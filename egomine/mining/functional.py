@@ -1,0 +1,34 @@
+"""The functional point on the take's pre-contact view, where it does not come from the use clip's
+own frame: the far end of the object from the grasp points, and the checks a point carried from
+the use clip passes before it prompts the segmenter.
+
+Grasp and function lie at opposite ends of a tool (seed 5.2.1): a carried point near the grasp
+points is a bad match, and the far end stands in for it (``too_near_grasp``). A carried point is the
+functional part's extreme pixel, nearest the target, on the outline (often in a gap between tines);
+a little way back toward the grasp points it lies on the part itself (``inset_toward``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from egomine.geometry.sampling import farthest_mask_point
+
+# The far end: object pixels beyond this share of the farthest distance from the grasp points
+# (egomine.geometry.sampling.far_end_point), the same in the functional and correspond stages.
+FAR_FRAC = 0.3
+
+
+def too_near_grasp(point: np.ndarray, grasp: np.ndarray, mask: np.ndarray, min_separation_frac: float) -> bool:
+    """Does ``point`` lie nearer the mean of the ``grasp`` points than ``min_separation_frac`` of the
+    distance from it to the farthest pixel of ``mask``?"""
+    far = np.asarray(farthest_mask_point(mask, grasp), np.float64)
+    centre = grasp.mean(0)
+    ratio = float(np.linalg.norm(np.asarray(point) - centre) / max(1e-6, np.linalg.norm(far - centre)))
+    return ratio < min_separation_frac
+
+
+def inset_toward(point: np.ndarray, grasp: np.ndarray, frac: float) -> np.ndarray:
+    """``point`` moved ``frac`` of the way toward the mean of the ``grasp`` points."""
+    p = np.asarray(point, np.float64)
+    return p + frac * (grasp.mean(0) - p)
