@@ -10,7 +10,7 @@ from __future__ import annotations
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import closest_point_to_mask, mask_to_png
 from egomine.mining import dets
-from egomine.mining.tooluse import find_use_contact, walk_back
+from egomine.mining.tooluse import find_use_contact, split_tool_target, walk_back
 
 NAME = "tooluse"
 VERSION = 2
@@ -42,11 +42,7 @@ def run(ctx) -> Outcome:
     seg.set_image(image)
     tool = seg.predict(box=pre.tool_box)
     target = seg.predict(box=pre.target_box)
-    tool_mask, target_mask = tool.mask & ~target.mask, target.mask
-    if not tool_mask.any() and tool.mask.any():
-        # The target's mask swallowed the whole tool held over it: the tool is in front, so it is
-        # the target that loses the shared pixels.
-        tool_mask, target_mask = tool.mask, target.mask & ~tool.mask
+    tool_mask, target_mask = split_tool_target(tool.mask, target.mask)
     point, dist = closest_point_to_mask(tool_mask, target_mask, p.erode_px)
     if point is None:
         return skip("empty_tool_or_target_mask", tool_area=int(tool.mask.sum()), target_area=int(target.mask.sum()))

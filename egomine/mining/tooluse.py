@@ -1,8 +1,10 @@
-"""Tool-use evidence: the held tool, the target it works on, and the frame before they meet."""
+"""Tool-use evidence: the held tool, the target it works on, the frame before they meet, and their masks."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import numpy as np
 
 from egomine.io.detections import hand_object
 from egomine.mining import dets
@@ -61,3 +63,13 @@ def walk_back(frames: dict[int, FrameDetections], contact: ToolTarget, iou_below
         if box_iou(tt.tool_box, target) < iou_below:
             return ToolTarget(f, tt.hand_box, tt.tool_box, target)
     return None
+
+
+def split_tool_target(tool: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The tool's and the target's masks made disjoint: the shared pixels are the target's, unless
+    that leaves the tool nothing (the target's mask swallowed the whole tool held over it: the tool
+    is in front), then they are the tool's."""
+    tool_mask, target_mask = tool & ~target, target
+    if not tool_mask.any() and tool.any():
+        tool_mask, target_mask = tool, target & ~tool
+    return tool_mask, target_mask

@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
-from egomine.mining.tooluse import find_use_contact, tool_and_target, walk_back
+import numpy as np
+
+from egomine.mining.tooluse import find_use_contact, split_tool_target, tool_and_target, walk_back
 from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection, box_iou
 
 ONION = (200.0, 100.0, 240.0, 140.0)
@@ -75,3 +77,18 @@ def test_walking_back_follows_the_contact_target_not_the_nearest_object():
     # Where the onion is not detected, the frame is no pre-contact frame.
     clip[20] = _frame(20, 150.0, objects=(_knife(150.0), near, FAR))
     assert walk_back(clip, contact, 0.3, 8).frame == 19
+
+
+def test_tool_and_target_masks_are_disjoint_and_a_swallowed_tool_keeps_its_pixels():
+    tool = np.zeros((20, 40), bool)
+    tool[8:12, 5:30] = True
+    target = np.zeros_like(tool)
+    target[0:20, 20:40] = True
+    t, g = split_tool_target(tool, target)
+    assert not (t & g).any() and t.sum() == 4 * 15 and g.sum() == target.sum()  # the target keeps the overlap
+    whole = np.zeros_like(tool)
+    whole[:, :] = True  # the target's mask covers the tool held over it
+    t, g = split_tool_target(tool, whole)
+    assert (t == tool).all() and not (t & g).any() and (t | g).all()
+    t, g = split_tool_target(np.zeros_like(tool), target)
+    assert not t.any() and (g == target).all()
