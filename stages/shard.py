@@ -3,7 +3,7 @@ its depth and metadata for one item; ``finalize`` packs a run's samples into con
 shards with one index file per manifest.
 
 Depth is the ``depth`` backend run on the crop, min-max normalised over the crop and stored as a
-16-bit PNG (0 nearest .. 65535 farthest, relative: no units). ``meta["depth_source"]`` names what
+16-bit PNG (0 nearest .. 65535 farthest, relative: no units; egomine.mining.crop). ``meta["depth_source"]`` names what
 made it: ``depth-anything`` (a learned monocular estimate from local weights) or ``classical``, the
 embedded placeholder, which is a vertical ramp that ignores the image (bottom near, top far) and is
 no depth estimate at all: train with depth only on ``depth-anything`` samples.
@@ -17,7 +17,8 @@ import numpy as np
 
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
-from egomine.mining.dets import expand_box
+from egomine.mining.crop import crop_box, crop_depth
+from egomine.mining.precontact import union_box
 from egomine.shards.index import run_index_path, write_indexed_shards
 from egomine.shards.sample import Sample, encode_jpeg, encode_png, make_label_map
 
@@ -38,20 +39,6 @@ DEPTH_NOTES = {
 }
 
 
-def _crop_box(box, margin: float, size) -> tuple[int, int, int, int]:
-    m = margin * max(box[2] - box[0], box[3] - box[1])
-    x1, y1, x2, y2 = expand_box(box, m, size)
-    return int(np.floor(x1)), int(np.floor(y1)), int(np.ceil(x2)) + 1, int(np.ceil(y2)) + 1
-
-
-def crop_depth(estimator, crop_bgr: np.ndarray) -> np.ndarray:
-    """uint16 relative depth of the crop: the estimator's output min-max normalised, 65535 = farthest."""
-    d = np.asarray(estimator.predict(crop_bgr), np.float64)
-    lo, hi = float(d.min()), float(d.max())
-    rel = (d - lo) / (hi - lo) if hi - lo > 1e-12 else np.zeros_like(d)
-    return np.round(rel * 65535.0).astype(np.uint16)
-
-
 def run(ctx) -> Outcome:
     p = ctx.params
     inp = ctx.inputs
@@ -59,13 +46,11 @@ def run(ctx) -> Outcome:
     frames = ctx.dataset.frames(ctx.item.data["video_id"])
     image = frames.read(pre["precontact_frame"])
     h, w = image.shape[:2]
-    x1, y1, x2, y2 = _crop_box(pre["object_box"], p.crop_margin, (w, h))
+    x1, y1, x2, y2 = crop_box(pre["object_box"], p.crop_margin, (w, h))
     masks = [png_to_mask(inp["segment"].blob(n))[y1:y2, x1:x2] for n in ("graspable", "functional")]
     label = make_label_map(masks[0].shape, masks)
     contact_img = frames.read(con["contact_frame"])
-    u = (min(con["hand_box"][0], con["object_box"][0]), min(con["hand_box"][1], con["object_box"][1]),
-         max(con["hand_box"][2], con["object_box"][2]), max(con["hand_box"][3], con["object_box"][3]))
-    cx1, cy1, cx2, cy2 = _crop_box(u, p.crop_margin, (w, h))
+    cx1, cy1, cx2, cy2 = crop_box(union_box(con["hand_box"], con["object_box"]), p.crop_margin, (w, h))
     offset = np.array([x1, y1], np.float64)
     grasp = np.asarray(pre["grasp_points"], np.float64)
     func = np.asarray([cor["point"]], np.float64)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from egomine.backends.depth.classical import ClassicalDepth
-from stages.shard import DEPTH_NOTES, crop_depth
+from egomine.mining.crop import crop_depth
+from stages.shard import DEPTH_NOTES
 
 
 def test_classical_depth_is_the_declared_ramp_and_says_so() -> None:
