@@ -8,6 +8,7 @@ pseudo-depth); ``pose`` poses the gripper boxes for drawing; ``video_eval`` scor
 ``evaluate`` runs seeded trials and reports the three success rates per mode.
 """
 
-from egomine.grasp.proposals import Grasp, Gripper, Intrinsics, backproject, estimate_normals, propose_grasps
+from egomine.grasp.proposals import backproject, estimate_normals, propose_grasps
+from egomine.grasp.types import Grasp, Gripper, Intrinsics
 
 __all__ = ["Grasp", "Gripper", "Intrinsics", "backproject", "estimate_normals", "propose_grasps"]

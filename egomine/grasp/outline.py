@@ -17,13 +17,11 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-if TYPE_CHECKING:
-    from egomine.grasp.proposals import Gripper, Intrinsics
+from egomine.grasp.types import Gripper, Intrinsics
 
 # Outline neighbours either side used for the tangent (pixels): smooths the pixel staircase.
 _TANGENT_PX = 3

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from egomine.grasp.proposals import Gripper, _gripper_boxes
+from egomine.grasp.proposals import _gripper_boxes
+from egomine.grasp.types import Gripper
 
 
 def quat_xyzw(R: np.ndarray) -> np.ndarray:

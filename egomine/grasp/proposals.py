@@ -1,71 +1,20 @@
 """Antipodal parallel-jaw grasp proposals restricted to an affordance region of a depth image.
 
-All geometry is in the camera frame (OpenCV: x right, y down, z forward, metres); pixel (u, v)
-has its centre at integer coordinates. A single view sees one side of a tool, so the object is
-completed as a 2.5D solid: everything behind the visible surface, inside the object mask and
-above the support plane (fitted to the non-object pixels) is occupied, and the mask's outline is
-extruded down to the plane as side walls. Grasp frame: x = closing axis (contact 0 to contact 1),
-z = approach direction (palm towards object), y = z x x; ``position`` is the contacts' midpoint.
+A single view sees one side of a tool, so the object is completed as a 2.5D solid: everything
+behind the visible surface, inside the object mask and above the support plane (fitted to the
+non-object pixels) is occupied, and the mask's outline is extruded down to the plane as side
+walls. Frames and types: ``egomine.grasp.types``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from egomine.grasp.outline import OutlineContacts, outline_contacts
-
-Mode = Literal["task", "handover", "baseline"]
-Search = Literal["surface", "outline", "both"]
-_PART_OF_MODE = {"task": "graspable", "handover": "functional", "baseline": "object"}
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    """Pinhole intrinsics in pixels of the depth image, and its size."""
-
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-    width: int
-    height: int
-
-    def __post_init__(self) -> None:
-        if self.fx <= 0 or self.fy <= 0 or self.width <= 0 or self.height <= 0:
-            raise ValueError(f"Intrinsics need positive focal lengths and size, got {self}")
-
-
-@dataclass(frozen=True)
-class Gripper:
-    """Parallel-jaw gripper as boxes (Robotiq 2F-85 defaults, metres)."""
-
-    max_opening_m: float = 0.085
-    finger_depth_m: float = 0.04
-    finger_width_m: float = 0.02
-    finger_thickness_m: float = 0.01
-    palm_thickness_m: float = 0.02
-    # How far the fingertips reach past the contacts along the approach.
-    tip_margin_m: float = 0.005
-    # Extra opening on each side while approaching.
-    open_margin_m: float = 0.01
-
-
-@dataclass
-class Grasp:
-    """One grasp in the camera frame; ``part`` names the region its contacts were sampled in."""
-
-    position: np.ndarray  # (3,)
-    rotation: np.ndarray  # (3, 3), columns: closing axis, y, approach
-    width: float
-    score: float
-    contacts: np.ndarray  # (2, 3)
-    part: str
-    scores: dict[str, float] = field(default_factory=dict)
-    pixels: np.ndarray | None = None  # (2, 2) contact pixels (u, v) as seen (outline: the edge pixels)
+from egomine.grasp.types import PART_OF_MODE, Grasp, Gripper, Intrinsics, Mode, Search
 
 
 def _check_image(name: str, a: np.ndarray, K: Intrinsics) -> None:
@@ -394,8 +343,8 @@ def propose_grasps(
     ``stats``, when given, is filled with how many sampled contacts each check rejected
     (outline checks are prefixed ``outline_``).
     """
-    if mode not in _PART_OF_MODE:
-        raise ValueError(f"mode must be one of {sorted(_PART_OF_MODE)}, got {mode!r}")
+    if mode not in PART_OF_MODE:
+        raise ValueError(f"mode must be one of {sorted(PART_OF_MODE)}, got {mode!r}")
     if search not in ("surface", "outline", "both"):
         raise ValueError(f"search must be surface, outline or both, got {search!r}")
     depth = np.asarray(depth, dtype=np.float64)
@@ -613,7 +562,7 @@ def _select(
         score = float(partial[c]) + 0.2 * clearance + 0.1 * align
         contacts = np.stack([c0, c1])
         px = cands.pixels[c] if np.isfinite(cands.pixels[c]).all() else _project(K, contacts)
-        grasps.append(Grasp(pos, R, width, score, contacts, _PART_OF_MODE[mode], parts, px))
+        grasps.append(Grasp(pos, R, width, score, contacts, PART_OF_MODE[mode], parts, px))
     grasps.sort(key=lambda g: -g.score)  # stable: ties keep best-first order
     return grasps[:max_grasps]
 

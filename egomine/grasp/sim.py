@@ -29,7 +29,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from egomine.grasp.proposals import Grasp, Gripper, Intrinsics, propose_grasps
+from egomine.grasp.proposals import propose_grasps
+from egomine.grasp.types import Grasp, Gripper, Intrinsics
 
 GRASPABLE, FUNCTIONAL, TARGET, HAND = 1, 2, 3, 4
 MaskSource = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
