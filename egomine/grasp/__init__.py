@@ -8,7 +8,8 @@ pseudo-depth); ``pose`` poses the gripper boxes for drawing; ``video_eval`` scor
 ``evaluate`` runs seeded trials and reports the three success rates per mode.
 """
 
-from egomine.grasp.proposals import backproject, estimate_normals, propose_grasps
+from egomine.grasp.pointcloud import backproject, estimate_normals
+from egomine.grasp.proposals import propose_grasps
 from egomine.grasp.types import Grasp, Gripper, Intrinsics
 
 __all__ = ["Grasp", "Gripper", "Intrinsics", "backproject", "estimate_normals", "propose_grasps"]
