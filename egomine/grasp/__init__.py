@@ -1,9 +1,12 @@
 """Affordance-constrained parallel-jaw grasp proposals and their evaluation in MuJoCo.
 
-``proposals`` turns a depth image, intrinsics and part masks into ranked antipodal grasps (a 3D
-surface search for metric depth; ``outline``, a top-down search on the mask outline for video
-pseudo-depth); ``pose`` poses the gripper boxes for drawing; ``video_eval`` scores the
-``grasp_eval`` stage against synthetic ground truth;
+``proposals.propose_grasps`` turns a depth image, intrinsics and part masks into ranked antipodal
+grasps, from the search's parts: ``types`` (intrinsics, gripper, grasp), ``pointcloud``
+(back-projection, normals, support planes), ``occupancy`` (the 2.5D solid of a single view),
+``candidates`` (the 3D surface search's contact pairs, for metric depth), ``outline`` (a
+top-down search on the mask outline, for video pseudo-depth), ``gripper`` (the gripper's boxes)
+and ``select`` (collision-checked approaches, scores, ranking). ``pose`` poses the gripper boxes
+for drawing; ``video_eval`` scores the ``grasp_eval`` stage against synthetic ground truth;
 ``sim`` builds procedural two-part tools in MuJoCo and executes a grasp and a task primitive;
 ``evaluate`` runs seeded trials and reports the three success rates per mode.
 """

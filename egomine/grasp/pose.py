@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from egomine.grasp.proposals import _gripper_boxes
+from egomine.grasp.gripper import gripper_boxes
 from egomine.grasp.types import Gripper
 
 
@@ -30,7 +30,7 @@ def gripper_boxes_3d(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Centres (3, 3), half sizes (3, 3) and quaternions xyzw (3, 4) of both fingers and the palm, opened
     for ``width``, in the frame ``position`` and ``rotation`` are given in."""
-    boxes = _gripper_boxes(gripper, width, sweep=0.0)
+    boxes = gripper_boxes(gripper, width, sweep=0.0)
     R, p = np.asarray(rotation, np.float64), np.asarray(position, np.float64)
     centres = np.stack([p + R @ ((lo + hi) / 2) for lo, hi in boxes])
     half = np.stack([(hi - lo) / 2 for lo, hi in boxes])

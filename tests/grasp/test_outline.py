@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from egomine.grasp import Gripper, Intrinsics, backproject, propose_grasps
+from egomine.grasp.gripper import box_dist, gripper_boxes
 from egomine.grasp.pose import gripper_boxes_3d, quat_xyzw
-from egomine.grasp.proposals import _box_dist, _gripper_boxes
 
 K = Intrinsics(fx=300.0, fy=300.0, cx=127.5, cy=95.5, width=256, height=192)
 CAM = np.array([0.0, -0.25, 0.45])
@@ -75,7 +75,7 @@ def test_outline_grasps_on_a_flat_tool_are_in_the_mask_antipodal_and_fit():
         h = to_world(gr.contacts)[:, 2]
         assert ((h > 0.002) & (h < 0.013)).all(), h
         local = (scene - gr.position) @ gr.rotation
-        assert _box_dist(local, _gripper_boxes(g, gr.width, sweep=0.0)).min() >= 1e-3
+        assert box_dist(local, gripper_boxes(g, gr.width, sweep=0.0)).min() >= 1e-3
     assert [gr.score for gr in grasps] == sorted((gr.score for gr in grasps), reverse=True)
 
 
@@ -96,7 +96,7 @@ def test_handover_grasps_the_blade_and_keeps_off_the_handle():
     for gr in grasps:
         assert (_labels_at(labels, gr.pixels) == 2).all()
         assert gr.width == pytest.approx(0.04, abs=0.008)
-        assert _box_dist((handle - gr.position) @ gr.rotation, _gripper_boxes(g, gr.width)).min() >= 0.01
+        assert box_dist((handle - gr.position) @ gr.rotation, gripper_boxes(g, gr.width)).min() >= 0.01
 
 
 def test_non_planar_video_depth_uses_a_local_support_plane():

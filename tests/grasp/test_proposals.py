@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from egomine.grasp import Gripper, Intrinsics, backproject, estimate_normals, propose_grasps
-from egomine.grasp.proposals import _box_dist, _gripper_boxes
+from egomine.grasp.gripper import box_dist, gripper_boxes
 
 K = Intrinsics(fx=300.0, fy=300.0, cx=127.5, cy=95.5, width=256, height=192)
 CAM = np.array([0.0, -0.25, 0.45])
@@ -122,7 +122,7 @@ def test_handover_grasps_the_functional_part_and_keeps_off_the_handle():
         assert in_box(c[0], thick) and in_box(c[1], thick)
         # Every handle point stays 1 cm clear of the gripper's finger and palm boxes.
         local = (backproject(depth, K, labels == 1) - gr.position) @ gr.rotation
-        assert _box_dist(local, _gripper_boxes(g, gr.width)).min() >= 0.01
+        assert box_dist(local, gripper_boxes(g, gr.width)).min() >= 0.01
         assert gr.part == "functional"
 
 
