@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from egomine.synth.boxes import box_centre
 from egomine.synth.camera import HEIGHT, WIDTH
 from egomine.synth.presets import Preset
 from egomine.synth.scene import FrameTruth
@@ -16,7 +17,6 @@ from egomine.types import (
     HandSide,
     HandState,
     ObjectDetection,
-    box_centre,
 )
 
 

@@ -38,10 +38,10 @@ from egomine.io.epic import frame_rate_for, read_narrations
 from egomine.io.frames import RgbFramesFolder, write_video_mp4
 from egomine.io.hoa import HOADetections
 from egomine.io.paths import atomic_write
-from egomine.mining.dets import expand_box
+from egomine.synth.boxes import boxes_apart
 from egomine.synth.camera import HEIGHT, WIDTH
 from egomine.synth.truth import GT_DIR, InteractionTruth, load_ground_truth
-from egomine.types import Box, FrameDetections, Narration, box_intersection
+from egomine.types import Box, FrameDetections, Narration
 
 PRE_FRAME_GAP_PX = 5.0
 _NAMESPACE = uuid.UUID("6d1a0f4e-8a43-4c35-9f0c-2f5b1f3c9e21")  # fixed: the same ids on every run
@@ -100,7 +100,7 @@ def _critical(contact: int, pre: list[int], first: int, last: int, hand: dict[in
               ) -> dict[str, int | None]:
     """Critical frames (30 fps, 1-based) of one action, as the module docstring says."""
     clear = [f for f in pre if f not in hand or f not in obj
-             or box_intersection(expand_box(hand[f], PRE_FRAME_GAP_PX), obj[f]) is None]
+             or boxes_apart(hand[f], obj[f], PRE_FRAME_GAP_PX)]
     pre_frame = max(clear) if clear else min(pre) if pre else max(first, contact - 2)
     out: dict[str, int | None] = {"pre_frame": pre_frame, "contact_frame": contact,
                                   "pnr_frame": min(last, contact + 9), "post_frame": min(last, contact + 15)}

@@ -22,12 +22,13 @@ from egomine.io.epic import (
 from egomine.io.frames import write_video_mp4
 from egomine.io.hoa import encode_frame, write_hoa_pickle
 from egomine.synth.assets import TOOL_AFFORDANCE
+from egomine.synth.boxes import box_iou
 from egomine.synth.camera import HEIGHT, WIDTH
 from egomine.synth.detections import detection_script, frame_detections
 from egomine.synth.presets import Preset, get_preset
 from egomine.synth.scene import TOOL_USE, FrameTruth, Segment, sample_segment
 from egomine.synth.truth import GT_DIR, InteractionTruth
-from egomine.types import Narration, VideoInfo, box_iou
+from egomine.types import Narration, VideoInfo
 
 TOOLS = ("knife", "spoon", "spatula", "fork", "cup")
 TAKE_VERBS = ("take", "pick-up", "grab")
