@@ -10,11 +10,12 @@ from functools import cached_property
 from typing import Any
 
 from egomine.backends import registry
-from egomine.engine.keys import KeyTemplate, canonical_json, sha256_hex
+from egomine.engine.keys import KeyTemplate
 from egomine.engine.params import validate_params
 from egomine.engine.stage import StageSpec
 from egomine.engine.store import ResultRecord, Store
 from egomine.errors import ManifestError, StoreError
+from egomine.fileio import canonical_json, sha256_hex
 from egomine.manifest import Manifest
 
 DATASET_ITEM = "__dataset__"

@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from egomine.engine.context import Item, RunContext
 from egomine.engine.stage import discover
+from egomine.fileio import ensure_dir, write_error
 
 _WORKER: dict[str, Any] = {}
 IN_FLIGHT_PER_WORKER = 2  # one running, one queued: a worker never waits on the driver
@@ -121,15 +122,13 @@ def _alive(entry: Path) -> bool:
 def registered_run(store_root: Path) -> Iterator[tuple[int, int]]:
     """Register this run in ``<store>/runs/`` while it lasts; yields (rank, live runs), ranked by
     start time, so concurrent runs on one store can start on different items."""
-    from egomine.engine.store import ensure_dir, store_write_error
-
     runs = Path(store_root) / "runs"
     ensure_dir(runs)
     me = runs / f"{socket.gethostname()}-{os.getpid()}"
     try:
         me.write_text(f"{time.time():.6f}")
     except OSError as e:
-        raise store_write_error(me, e) from None
+        raise write_error(me, e) from None
     try:
         live = []
         for e in runs.iterdir():

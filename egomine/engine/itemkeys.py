@@ -12,10 +12,11 @@ from pathlib import Path
 from typing import Any
 
 from egomine.engine.context import Item, RunContext
-from egomine.engine.keys import canonical_json, sha256_hex, stage_key
+from egomine.engine.keys import stage_key
 from egomine.engine.recindex import RecordIndex, Row
 from egomine.engine.stage import StageSpec
 from egomine.errors import EgomineError
+from egomine.fileio import canonical_json, sha256_hex
 
 
 def _file_fingerprint(path: Path) -> str:

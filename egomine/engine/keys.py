@@ -1,35 +1,12 @@
-"""Canonical JSON and the stage key (DESIGN.md "Stage identity")."""
+"""The stage key (DESIGN.md "Stage identity"), built from canonical JSON (egomine.fileio)."""
 
 from __future__ import annotations
 
 import hashlib
 import json
-import math
 from typing import Any
 
-
-def _check(obj: Any, path: str = "$") -> None:
-    # NaN/inf have no canonical JSON form; a key built from them would not be stable.
-    if isinstance(obj, float) and not math.isfinite(obj):
-        raise ValueError(f"{path}: non-finite number {obj!r} cannot enter a canonical key")
-    if isinstance(obj, dict):
-        for k, v in obj.items():
-            if not isinstance(k, str):
-                raise ValueError(f"{path}: key {k!r} is not a string")
-            _check(v, f"{path}.{k}")
-    elif isinstance(obj, list | tuple):
-        for i, v in enumerate(obj):
-            _check(v, f"{path}[{i}]")
-
-
-def canonical_json(obj: Any) -> bytes:
-    """Sorted keys, no whitespace, UTF-8: the same value always gives the same bytes."""
-    _check(obj)
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
-
-
-def sha256_hex(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
+from egomine.fileio import canonical_json, sha256_hex
 
 
 def stage_key(

@@ -25,8 +25,9 @@ import os
 import secrets
 import time
 
-from egomine.engine.store import Store, Token, atomic_write
+from egomine.engine.store import Store
 from egomine.errors import StoreError
+from egomine.fileio import Token, atomic_write
 
 log = logging.getLogger(__name__)
 

@@ -20,13 +20,13 @@ from pathlib import Path
 
 from egomine.engine.context import DATASET_ITEM, Item, RunContext, StageContext, StageResult, check_item_id
 from egomine.engine.itemkeys import _key, dataset_fingerprint, item_key, item_rows, key_material
-from egomine.engine.keys import sha256_hex
 from egomine.engine.outcome import Outcome, jsonable
 from egomine.engine.recindex import RecordIndex, Row, stat_token, token_str
 from egomine.engine.stage import StageSpec, discover, topological_order
-from egomine.engine.store import CorruptObjectError, ResultRecord, Token
+from egomine.engine.store import CorruptObjectError, ResultRecord
 from egomine.engine.validate import validate_stage_config
 from egomine.errors import EgomineError
+from egomine.fileio import Token, atomic_write, sha256_hex
 from egomine.manifest import Manifest
 
 log = logging.getLogger(__name__)
@@ -187,8 +187,6 @@ def items_from(run: RunContext, rec: ResultRecord) -> list[Item]:
     except (OSError, ValueError):
         hashes = [it.hash for it in items]
         try:
-            from egomine.engine.store import atomic_write
-
             atomic_write(memo, json.dumps(hashes).encode(), durable=False)
         except OSError:
             pass  # a read-only store: hashed again next time
@@ -442,6 +440,4 @@ def _memo_matches(run: RunContext, path: Path, memo: str) -> bool:
 
 
 def _write_memo(run: RunContext, path: Path, memo: str) -> None:
-    from egomine.engine.store import atomic_write
-
     atomic_write(path, json.dumps({"memo": memo, "outputs": run.store.output_listing()}).encode(), durable=False)

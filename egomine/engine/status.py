@@ -7,10 +7,10 @@ from dataclasses import dataclass, field
 
 from egomine.engine.context import DATASET_ITEM, Item, RunContext
 from egomine.engine.itemkeys import _key, dataset_fingerprint, key_material
-from egomine.engine.keys import sha256_hex
 from egomine.engine.results import item_keys
 from egomine.engine.runner import items_from
 from egomine.engine.stage import StageSpec, discover, topological_order
+from egomine.fileio import sha256_hex
 from egomine.manifest import Manifest
 
 

@@ -9,28 +9,24 @@ Layout under the store root::
     shards/                         what the shard stage's finalize writes (verified by ``scrub``)
     decisions/                      review decisions (records of their own, see egomine.qa)
 
-Every write goes to a unique temporary file in the destination folder, is flushed and fsynced,
-then renamed into place, so a reader sees either nothing or the whole file. A record is written
-only after every object it names exists. Unreadable records are misses, not crashes. Files are
-created with the mode the umask gives (``0o666 & ~umask``), so a group-shared store stays
-readable by the group. A write that fails (disk full, read-only store) raises ``StoreError``
-naming the path, and leaves no partial file behind.
+Every file is written by ``egomine.fileio.atomic_write`` (a temporary file beside it, fsynced,
+renamed into place; the umask's mode; ``StoreError`` naming the path when it fails, no partial
+file left). A record is written only after every object it names exists. Unreadable records are
+misses, not crashes.
 """
 
 from __future__ import annotations
 
-import errno
 import json
 import logging
 import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from egomine.engine.keys import canonical_json, sha256_hex
 from egomine.errors import EgomineError, StoreError
+from egomine.fileio import TMP_PREFIX, Token, atomic_write, canonical_json, sha256_hex, token_of
 
 log = logging.getLogger(__name__)
 
@@ -39,75 +35,6 @@ STATUSES = ("ok", "skipped", "failed")
 
 class CorruptObjectError(EgomineError, OSError):
     """A store object whose bytes do not match its name (it has been removed when this is raised)."""
-
-
-_MODE: list[int] = []
-
-
-def file_mode() -> int:
-    """``0o666`` less the process umask (read once): the mode ``open()`` would give a new file."""
-    if not _MODE:
-        umask = os.umask(0o022)
-        os.umask(umask)
-        _MODE.append(0o666 & ~umask)
-    return _MODE[0]
-
-
-def store_write_error(path: Path, e: OSError) -> StoreError:
-    """A ``StoreError`` naming ``path`` and what the user can do about ``e``."""
-    why = e.strerror or str(e)
-    if e.errno in (errno.ENOSPC, errno.EDQUOT):
-        hint = "the disk is full: free space and re-run (finished results are kept)"
-    elif e.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
-        hint = "the store is not writable: a read-only store can only be re-run with every result cached"
-    elif e.errno in (errno.ENOTDIR, errno.EEXIST):
-        hint = "a file stands where the store needs a folder"
-    else:
-        hint = "the store cannot be written"
-    return StoreError(f"{path}: {why} ({hint})")
-
-
-def ensure_dir(path: Path) -> None:
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise store_write_error(path, e) from None
-
-
-Token = tuple[int, int, int]  # (inode, mtime_ns, size) of a file: changes whenever the file does
-
-
-def token_of(st: os.stat_result) -> Token:
-    return (st.st_ino, st.st_mtime_ns, st.st_size)
-
-
-def atomic_write(path: Path, data: bytes, *, durable: bool = True) -> Token:
-    """Write ``data`` to ``path`` so that no reader ever sees a partial file; ``durable`` also
-    fsyncs it, so that it survives a power loss, not only a killed process. Returns the written
-    file's token (the record index validates its rows by it). Failures raise ``StoreError``."""
-    path = Path(path)
-    ensure_dir(path.parent)
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-        with os.fdopen(fd, "wb") as fh:
-            os.fchmod(fh.fileno(), file_mode())  # mkstemp creates 0600: a shared store must stay readable
-            fh.write(data)
-            fh.flush()
-            if durable:
-                os.fsync(fh.fileno())
-            token = token_of(os.fstat(fh.fileno()))
-        os.replace(tmp, path)
-        return token
-    except BaseException as e:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-        if isinstance(e, OSError) and not isinstance(e, StoreError):
-            raise store_write_error(path, e) from None
-        raise
 
 
 @dataclass
@@ -189,7 +116,7 @@ class Store:
         ones may be in flight). Anything removed also drops the record index (a cache)."""
         bad = tmp = checked = shards = bad_shards = 0
         for path in sorted(p for p in self.root.rglob("*") if p.is_file()):
-            if path.name.startswith(".tmp-"):
+            if path.name.startswith(TMP_PREFIX):
                 if time.time() - path.stat().st_mtime > tmp_age_s:
                     path.unlink(missing_ok=True)
                     tmp += 1
@@ -224,7 +151,7 @@ class Store:
         for top in tops:
             for dirpath, _, files in os.walk(top.path):
                 for f in files:
-                    if f.startswith(".tmp-"):
+                    if f.startswith(TMP_PREFIX):
                         continue
                     p = os.path.join(dirpath, f)
                     try:

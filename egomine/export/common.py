@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from egomine.engine.keys import canonical_json, sha256_hex
 from egomine.errors import EgomineError
 from egomine.export.split import Split, make_split
+from egomine.fileio import canonical_json, sha256_hex
 from egomine.shards.sample import Sample
 
 EXPORT_FILE = "export.json"

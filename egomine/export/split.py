@@ -14,8 +14,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from egomine.engine.keys import sha256_hex
 from egomine.errors import EgomineError
+from egomine.fileio import sha256_hex
 
 SPLIT_BY = ("video", "object")
 DEFAULT_SPLIT_BY = "video"

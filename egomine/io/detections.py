@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from egomine.errors import InputError
-from egomine.io.paths import atomic_write
+from egomine.fileio import atomic_write
 from egomine.types import (
     Box,
     FrameDetections,

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from egomine.errors import InputError
-from egomine.io.paths import atomic_write, validate_id
+from egomine.fileio import atomic_write
+from egomine.io.paths import validate_id
 from egomine.io.problems import InputProblem
 from egomine.types import Narration, VideoInfo
 

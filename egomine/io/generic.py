@@ -15,8 +15,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from egomine.errors import EgomineError, InputError
+from egomine.fileio import atomic_write
 from egomine.io.epic import NarrationTable, _csv_bytes, _records, bad_text
-from egomine.io.paths import atomic_write, validate_id
+from egomine.io.paths import validate_id
 from egomine.io.problems import InputProblem
 from egomine.types import Narration
 

@@ -22,8 +22,8 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import DecodeError
 
 from egomine.errors import InputError
+from egomine.fileio import atomic_write
 from egomine.io.detections import threshold_detections
-from egomine.io.paths import atomic_write
 from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection
 
 log = logging.getLogger(__name__)

@@ -21,7 +21,7 @@ import numpy as np
 
 from egomine.engine.results import item_results, manifest_items
 from egomine.engine.status import format_status, pipeline_status
-from egomine.engine.store import atomic_write
+from egomine.fileio import atomic_write
 from egomine.manifest import Manifest
 from egomine.qa.review import decisions
 from egomine.shards.index import ShardIndex, run_index_path

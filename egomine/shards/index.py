@@ -13,9 +13,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from egomine.engine.keys import canonical_json
-from egomine.engine.store import atomic_write
 from egomine.errors import InputError
+from egomine.fileio import atomic_write, canonical_json
 from egomine.shards.mcap_io import ShardInfo, ShardReader, write_shards
 from egomine.shards.sample import Sample
 

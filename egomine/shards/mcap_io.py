@@ -26,9 +26,8 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, ti
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from egomine.engine.keys import canonical_json, sha256_hex
-from egomine.engine.store import atomic_write
 from egomine.errors import InputError, StoreError
+from egomine.fileio import atomic_write, canonical_json, sha256_hex
 from egomine.shards.sample import Sample, image_format, load_meta, meta_json
 
 LIBRARY = "egomine-shards/1"

@@ -15,7 +15,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from egomine.engine.keys import canonical_json
+from egomine.fileio import canonical_json
 
 META_FIELDS = ("sample_id", "noun", "affordances", "video_id", "frames", "points", "boxes", "crop_box",
                "quality", "scores", "stage_keys")

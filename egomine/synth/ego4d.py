@@ -32,12 +32,12 @@ import uuid
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from egomine.fileio import atomic_write
 from egomine.io.detections import write_detections_jsonl
 from egomine.io.ego4d import EGO4D_FPS
 from egomine.io.epic import frame_rate_for, read_narrations
 from egomine.io.frames import RgbFramesFolder, write_video_mp4
 from egomine.io.hoa import HOADetections
-from egomine.io.paths import atomic_write
 from egomine.mining.dets import expand_box
 from egomine.synth.camera import HEIGHT, WIDTH
 from egomine.synth.truth import GT_DIR, InteractionTruth, load_ground_truth

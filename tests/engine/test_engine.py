@@ -7,11 +7,12 @@ import json
 import pytest
 
 from egomine.engine import runner
-from egomine.engine.keys import canonical_json, stage_key
+from egomine.engine.keys import stage_key
 from egomine.engine.stage import discover
 from egomine.engine.status import pipeline_status
 from egomine.engine.store import Store
 from egomine.errors import ManifestError
+from egomine.fileio import canonical_json
 from egomine.manifest import parse_manifest
 from tests.engine import toy_stages
 

@@ -10,7 +10,8 @@ import stat
 import pytest
 
 from egomine.engine import executors, runner
-from egomine.engine.store import Store, atomic_write
+from egomine.engine.store import Store
+from egomine.fileio import atomic_write
 from tests.engine import toy_stages
 from tests.engine.test_engine import SPECS, manifest, run
 
@@ -88,16 +89,16 @@ def test_force_recomputes_and_the_index_follows(tmp_path):
 
 @pytest.mark.parametrize("umask,mode", [(0o002, 0o664), (0o022, 0o644), (0o077, 0o600)])
 def test_store_files_respect_the_umask(tmp_path, umask, mode, monkeypatch):
-    from egomine.engine import store as store_mod
+    from egomine import fileio
 
     old = os.umask(umask)
-    monkeypatch.setattr(store_mod, "_MODE", [])
+    monkeypatch.setattr(fileio, "_MODE", [])
     try:
         atomic_write(tmp_path / "a" / "f", b"x")
         run(manifest(tmp_path / "m"))
     finally:
         os.umask(old)
-        store_mod._MODE.clear()
+        fileio._MODE.clear()
     assert stat.S_IMODE((tmp_path / "a" / "f").stat().st_mode) == mode
     files = [p for p in (tmp_path / "m" / "store").rglob("*") if p.is_file()]
     assert files and {stat.S_IMODE(p.stat().st_mode) for p in files} == {mode}

@@ -4,7 +4,8 @@ import os
 
 import pytest
 
-from egomine.io.paths import atomic_write, safe_join, validate_id
+from egomine.fileio import atomic_write
+from egomine.io.paths import safe_join, validate_id
 
 
 @pytest.mark.parametrize("good", ["P01_01", "P01_101_7", "77cc4654-4eec-44c6-af05-dbdf71f9a401", "a.b:c"])

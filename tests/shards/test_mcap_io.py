@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from egomine.engine.keys import sha256_hex
 from egomine.errors import InputError
+from egomine.fileio import sha256_hex
 from egomine.shards import make_label_map, read_shard, write_shards
 from egomine.shards.mcap_io import CompressedImage
 from tests.shards.helpers import make_samples, tool_arrays

@@ -1,0 +1,121 @@
+"""Bytes on disk: canonical JSON, content hashes and atomic writes.
+
+The floor the engine, the dataset readers (``egomine.io``) and the shards stand on: it imports
+nothing of egomine but its errors. Canonical JSON and sha256 make the store's keys and object
+names, so their bytes must never change (tests/engine/test_demo_keys.py pins the demo's keys).
+
+Every write goes to a unique temporary file (``.tmp-*``) in the destination folder, is flushed and
+fsynced, then renamed into place, so a reader sees either nothing or the whole file; a killed
+writer leaves only a ``.tmp-`` file, which ``Store.scrub`` removes. Files get the mode the umask
+gives (``0o666 & ~umask``), so a group-shared store stays readable by the group. A write that
+fails (disk full, read-only folder) raises ``StoreError`` naming the path and leaves no partial
+file behind.
+"""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from egomine.errors import StoreError
+
+TMP_PREFIX = ".tmp-"  # what a write in flight (or a killed writer's leftover) is named
+
+
+def _check(obj: Any, path: str = "$") -> None:
+    # NaN/inf have no canonical JSON form; a key built from them would not be stable.
+    if isinstance(obj, float) and not math.isfinite(obj):
+        raise ValueError(f"{path}: non-finite number {obj!r} cannot enter a canonical key")
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if not isinstance(k, str):
+                raise ValueError(f"{path}: key {k!r} is not a string")
+            _check(v, f"{path}.{k}")
+    elif isinstance(obj, list | tuple):
+        for i, v in enumerate(obj):
+            _check(v, f"{path}[{i}]")
+
+
+def canonical_json(obj: Any) -> bytes:
+    """Sorted keys, no whitespace, UTF-8: the same value always gives the same bytes."""
+    _check(obj)
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
+
+
+def sha256_hex(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+_MODE: list[int] = []
+
+
+def file_mode() -> int:
+    """``0o666`` less the process umask (read once): the mode ``open()`` would give a new file."""
+    if not _MODE:
+        umask = os.umask(0o022)
+        os.umask(umask)
+        _MODE.append(0o666 & ~umask)
+    return _MODE[0]
+
+
+def write_error(path: Path, e: OSError) -> StoreError:
+    """A ``StoreError`` naming ``path`` and what the user can do about ``e``."""
+    why = e.strerror or str(e)
+    if e.errno in (errno.ENOSPC, errno.EDQUOT):
+        hint = "the disk is full: free space and re-run (finished results are kept)"
+    elif e.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        hint = "the store is not writable: a read-only store can only be re-run with every result cached"
+    elif e.errno in (errno.ENOTDIR, errno.EEXIST):
+        hint = "a file stands where the store needs a folder"
+    else:
+        hint = "the store cannot be written"
+    return StoreError(f"{path}: {why} ({hint})")
+
+
+def ensure_dir(path: Path) -> None:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise write_error(path, e) from None
+
+
+Token = tuple[int, int, int]  # (inode, mtime_ns, size) of a file: changes whenever the file does
+
+
+def token_of(st: os.stat_result) -> Token:
+    return (st.st_ino, st.st_mtime_ns, st.st_size)
+
+
+def atomic_write(path: Path, data: bytes, *, durable: bool = True) -> Token:
+    """Write ``data`` to ``path`` so that no reader ever sees a partial file; ``durable`` also
+    fsyncs it, so that it survives a power loss, not only a killed process. Returns the written
+    file's token (the record index validates its rows by it). Failures raise ``StoreError``."""
+    path = Path(path)
+    ensure_dir(path.parent)
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX, dir=path.parent)
+        with os.fdopen(fd, "wb") as fh:
+            os.fchmod(fh.fileno(), file_mode())  # mkstemp creates 0600: a shared store must stay readable
+            fh.write(data)
+            fh.flush()
+            if durable:
+                os.fsync(fh.fileno())
+            token = token_of(os.fstat(fh.fileno()))
+        os.replace(tmp, path)
+        return token
+    except BaseException as e:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+        if isinstance(e, OSError) and not isinstance(e, StoreError):
+            raise write_error(path, e) from None
+        raise
