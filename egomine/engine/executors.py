@@ -1,4 +1,5 @@
-"""Executors: in-process and a local process pool behind one interface (Ray in egomine.engine.ray_exec).
+"""Executors: in-process and a local process pool behind one interface (Ray in egomine.engine.ray_exec;
+the runner picks one).
 
 Each worker builds its own RunContext once (dataset handles and models load once per worker);
 results are the same bytes on every executor because each item depends only on its inputs.
@@ -18,6 +19,7 @@ from typing import Any
 from tqdm import tqdm
 
 from egomine.engine.context import Item, RunContext
+from egomine.engine.item_run import process_item
 from egomine.engine.stage import discover
 from egomine.fileio import ensure_dir, write_error
 
@@ -25,16 +27,14 @@ _WORKER: dict[str, Any] = {}
 IN_FLIGHT_PER_WORKER = 2  # one running, one queued: a worker never waits on the driver
 
 
-def _progress(total: int, enabled: bool) -> tqdm:
+def progress_bar(total: int, enabled: bool) -> tqdm:
     return tqdm(total=total, desc="items", unit="item", disable=not enabled, leave=False)
 
 
 class LocalExecutor:
     def map_items(self, run: RunContext, items: list[Item], plan: list[str], force: set[str],
                   fail_fast: bool, progress: bool) -> Iterator[list]:
-        from egomine.engine.runner import process_item
-
-        with _progress(len(items), progress) as bar:
+        with progress_bar(len(items), progress) as bar:
             for item in items:
                 yield item.id, process_item(run, item, plan, force, fail_fast)
                 bar.update(1)
@@ -45,12 +45,10 @@ def _init_worker(manifest, package: str) -> None:
 
 
 def _work(item: Item, plan: list[str], force: set[str], fail_fast: bool) -> tuple[str, list]:
-    from egomine.engine.runner import process_item
-
     return item.id, process_item(_WORKER["run"], item, plan, force, fail_fast)
 
 
-def _package(run: RunContext) -> str:
+def stage_package(run: RunContext) -> str:
     return next(iter(run.specs.values())).module.__name__.rsplit(".", 1)[0]
 
 
@@ -64,7 +62,7 @@ class ProcessExecutor:
 
         # spawn: no forked copies of OpenCV/torch thread pools or open file handles.
         with ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                                 initargs=(run.manifest, _package(run))) as pool, _progress(len(items), progress) as bar:
+                                 initargs=(run.manifest, stage_package(run))) as pool, progress_bar(len(items), progress) as bar:
             # A bounded number of items in flight: memory does not grow with the number of items.
             queue, pending = iter(items), set()
 
@@ -88,16 +86,6 @@ class ProcessExecutor:
                 for f in pending:
                     f.cancel()
                 raise
-
-
-def make_executor(kind: str, workers: int, address: str | None = None):
-    if kind == "ray":
-        from egomine.engine.ray_exec import RayExecutor
-
-        return RayExecutor(workers, address)
-    if kind == "process" or workers > 1:
-        return ProcessExecutor(workers)
-    return LocalExecutor()
 
 
 # -- concurrent runs on one store ---------------------------------------------------------------

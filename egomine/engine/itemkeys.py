@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from egomine.engine.context import Item, RunContext
+from egomine.engine.context import DATASET_ITEM, Item, RunContext
 from egomine.engine.keys import stage_key
 from egomine.engine.recindex import RecordIndex, Row
 from egomine.engine.stage import StageSpec
@@ -42,8 +42,16 @@ def key_material(run: RunContext, spec: StageSpec, item_id: str, upstream: dict[
     }
 
 
-def _key(m: dict[str, Any]) -> str:
+def key_of(m: dict[str, Any]) -> str:
+    """The key of a ``key_material``."""
     return stage_key(m["stage"], m["version"], m["params"], m["backends"], m["item"], m["upstream"])
+
+
+def dataset_key(run: RunContext, spec: StageSpec) -> tuple[str, dict[str, Any]]:
+    """(key, material) of the dataset stage: its upstream is the hash of the annotation files it reads."""
+    files = sha256_hex(repr(sorted(dataset_fingerprint(run).items())).encode())
+    material = key_material(run, spec, DATASET_ITEM, {"files": files})
+    return key_of(material), material
 
 
 def video_data_hash(run: RunContext, video: str, participant: str | None = None) -> str:

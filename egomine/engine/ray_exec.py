@@ -18,7 +18,8 @@ from collections.abc import Iterator
 from typing import Any
 
 from egomine.engine.context import Item, RunContext
-from egomine.engine.executors import IN_FLIGHT_PER_WORKER, _package, _progress
+from egomine.engine.executors import IN_FLIGHT_PER_WORKER, progress_bar, stage_package
+from egomine.engine.item_run import process_item
 from egomine.engine.stage import discover
 
 
@@ -37,8 +38,6 @@ class _ItemWorker:
         self.run = RunContext(manifest, discover(package))
 
     def process(self, item: Item, plan: list[str], force: set[str], fail_fast: bool) -> tuple[str, list]:
-        from egomine.engine.runner import process_item
-
         return item.id, process_item(self.run, item, plan, force, fail_fast)
 
 
@@ -68,7 +67,7 @@ class RayExecutor:
         # No more actors than CPUs: an actor that cannot be placed would hold its items forever.
         cpus = int(ray.cluster_resources().get("CPU", self.workers))
         n = max(1, min(self.workers, len(items), cpus))
-        actors = [worker_cls.remote(run.manifest, _package(run)) for _ in range(n)]
+        actors = [worker_cls.remote(run.manifest, stage_package(run)) for _ in range(n)]
         pending: dict[Any, Any] = {}  # object ref -> the actor running it
         queue = iter(items)
 
@@ -81,7 +80,7 @@ class RayExecutor:
             for _ in range(IN_FLIGHT_PER_WORKER):
                 for a in actors:
                     submit(a)
-            with _progress(len(items), progress) as bar:
+            with progress_bar(len(items), progress) as bar:
                 while pending:
                     [ref], _ = ray.wait(list(pending), num_returns=1)
                     actor = pending.pop(ref)

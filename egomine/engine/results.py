@@ -3,15 +3,10 @@
 from __future__ import annotations
 
 from egomine.engine.context import Item, RunContext, StageResult
+from egomine.engine.item_run import items_from, run_dataset_stage
 from egomine.engine.itemkeys import item_key
-from egomine.engine.runner import items_from, run_dataset_stage
-from egomine.engine.stage import StageSpec, discover, topological_order
+from egomine.engine.stage import StageSpec, dataset_stages, discover, item_order
 from egomine.manifest import Manifest
-
-
-def item_order(specs: dict[str, StageSpec]) -> list[str]:
-    """Item-scope stages in DAG order."""
-    return [n for n in topological_order(specs) if specs[n].scope == "item"]
 
 
 def item_keys(run: RunContext, item: Item, order: list[str] | None = None) -> dict[str, str]:
@@ -36,9 +31,8 @@ def manifest_items(manifest: Manifest, specs: dict[str, StageSpec] | None = None
     """A run context and the items of the manifest's dataset stage (computing it if it is missing)."""
     specs = specs or discover()
     run = RunContext(manifest, specs)
-    sources = [s for s in sorted(specs) if specs[s].scope == "dataset"]
     items: list[Item] = []
-    for name in sources:
+    for name in dataset_stages(specs):
         rec, _ = run_dataset_stage(run, specs[name])
         items = items_from(run, rec)
     return run, items

@@ -109,3 +109,13 @@ def topological_order(specs: dict[str, StageSpec], targets: list[str] | None = N
     for name in targets if targets is not None else sorted(specs):
         visit(name, ())
     return order
+
+
+def dataset_stages(specs: dict[str, StageSpec]) -> list[str]:
+    """The dataset-scope stages (a pipeline has exactly one: it yields the items), by name."""
+    return [s for s in sorted(specs) if specs[s].scope == "dataset"]
+
+
+def item_order(specs: dict[str, StageSpec], targets: list[str] | None = None) -> list[str]:
+    """The item-scope stages needed for ``targets`` (all when None), in DAG order."""
+    return [n for n in topological_order(specs, targets) if specs[n].scope == "item"]

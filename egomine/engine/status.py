@@ -6,11 +6,10 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 from egomine.engine.context import DATASET_ITEM, Item, RunContext
-from egomine.engine.itemkeys import _key, dataset_fingerprint, key_material
+from egomine.engine.item_run import items_from
+from egomine.engine.itemkeys import dataset_key
 from egomine.engine.results import item_keys
-from egomine.engine.runner import items_from
-from egomine.engine.stage import StageSpec, discover, topological_order
-from egomine.fileio import sha256_hex
+from egomine.engine.stage import StageSpec, dataset_stages, discover, item_order, topological_order
 from egomine.manifest import Manifest
 
 
@@ -53,17 +52,13 @@ def pipeline_status(manifest: Manifest, specs: dict[str, StageSpec] | None = Non
     order = topological_order(specs)
     out: dict[str, StageStatus] = {n: StageStatus() for n in order}
     items: list[Item] = []
-    for name in order:
-        spec = specs[name]
-        if spec.scope != "dataset":
-            continue
-        fp = sha256_hex(repr(sorted(dataset_fingerprint(run).items())).encode())
-        key = _key(key_material(run, spec, DATASET_ITEM, {"files": fp}))
+    for name in dataset_stages(specs):
+        key = dataset_key(run, specs[name])[0]
         _classify(run, out[name], name, DATASET_ITEM, key)
         rec = run.store.read_record(name, key)
         if rec is not None:
             items = items_from(run, rec)
-    item_stages = [n for n in order if specs[n].scope == "item"]
+    item_stages = item_order(specs)
     for item in items:
         for name, key in item_keys(run, item, item_stages).items():
             _classify(run, out[name], name, item.id, key)

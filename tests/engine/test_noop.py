@@ -20,9 +20,9 @@ def _no_executor(monkeypatch):
     def refuse(*a, **k):
         raise AssertionError("a run with everything cached made an executor")
 
-    monkeypatch.setattr(executors, "make_executor", refuse)
+    monkeypatch.setattr(runner, "make_executor", refuse)
     monkeypatch.setattr(executors, "ProcessPoolExecutor", refuse)
-    monkeypatch.setattr(executors, "registered_run", refuse)
+    monkeypatch.setattr(runner, "registered_run", refuse)
 
 
 def test_noop_run_starts_no_executor_or_worker(tmp_path, monkeypatch):

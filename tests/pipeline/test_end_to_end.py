@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from egomine.engine import runner
+from egomine.engine import item_run, runner
 from egomine.engine.status import pipeline_status
 from egomine.evaluate import evaluate_store
 from egomine.shards.index import ShardIndex
@@ -56,8 +56,8 @@ def test_accuracy_against_truth(mined):
 def test_second_run_executes_no_stage_body(mined, monkeypatch):
     m, _ = mined
     calls = []
-    real = runner._execute
-    monkeypatch.setattr(runner, "_execute", lambda run, ctx: calls.append(ctx.spec.name) or real(run, ctx))
+    real = item_run._execute
+    monkeypatch.setattr(item_run, "_execute", lambda run, ctx: calls.append(ctx.spec.name) or real(run, ctx))
     again = runner.run_pipeline(m, "shard", progress=False)
     assert calls == [] and again.executed == 0
     assert again.stages["shard"].cached == 3
