@@ -89,7 +89,7 @@ class RunContext:
         self._params: dict[str, Params] = {}
         self._identities: dict[str, dict[str, Any]] = {}
         self._templates: dict[str, KeyTemplate] = {}
-        self.data_hashes: dict[str, str] = {}  # video id -> hash of its data (egomine.engine.runner)
+        self.data_hashes: dict[str, str] = {}  # video id -> hash of its data (egomine.engine.itemkeys)
         self.plan_ids: dict[tuple[str, ...], str] = {}  # plan -> hash of its stages' key templates
 
     @cached_property
@@ -118,8 +118,8 @@ class RunContext:
         return self._templates[stage]
 
     def backend_spec(self, stage: str, capability: str):
-        default = self.specs[stage].module.__dict__.get("DEFAULT_BACKENDS", {}).get(capability, "classical")
-        return self.manifest.backend_spec(capability, default)
+        # A capability the manifest does not configure uses its classical (OpenCV) backend.
+        return self.manifest.backend_spec(capability, "classical")
 
     def backend_identities(self, stage: str) -> dict[str, Any]:
         if stage not in self._identities:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from egomine import vocab
 from egomine.errors import ManifestError
 
 
@@ -60,8 +61,6 @@ AT_LEAST_1 = Range(1)
 
 
 def _tools() -> tuple[str, ...]:
-    from egomine import vocab
-
     return tuple(vocab.TOOLS)
 
 

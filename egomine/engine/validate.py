@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
+from egomine.backends import registry
+from egomine.backends.registry import BackendError
 from egomine.engine.context import RunContext
 from egomine.errors import ManifestError
 
@@ -15,8 +18,6 @@ def validate_stage_config(run: RunContext) -> None:
         if name not in run.specs:
             raise ManifestError(f"stages.{name}", f"unknown stage; known: {', '.join(sorted(run.specs))}",
                                 run.manifest.path)
-    from egomine.backends.registry import BackendError
-
     for name in run.specs:
         run.params(name)  # types and ranges (egomine.engine.params)
         try:
@@ -32,11 +33,6 @@ def validate_stage_config(run: RunContext) -> None:
 def check_backend_config(capability: str, spec: Any) -> None:
     """A backend's ``config`` is refused before any work: a backend without weights (the classical
     ones, cheap) is created; a learned one's factory signature is bound (no model is loaded)."""
-    import inspect
-
-    from egomine.backends import registry
-    from egomine.backends.registry import BackendError
-
     entry = registry.available(capability)[spec.name]
     if not entry.needs_weights:
         registry.create(capability, spec)
