@@ -35,7 +35,6 @@ from typing import Any
 
 import numpy as np
 
-from egomine.export import AFFORDANCE_CLASSES
 from egomine.export.common import (
     ExportSummary,
     StagedExport,
@@ -47,6 +46,11 @@ from egomine.export.common import (
 )
 from egomine.export.split import Split
 from egomine.shards.sample import Sample, encode_png
+
+# Affordance classes of GAT's evaluation layout (['bg'] + AFF_LIST of Aff-Grasp's loader); index 0 is background.
+AFFORDANCE_CLASSES: tuple[str, ...] = (
+    "background", "grasp", "cut", "scoop", "pound", "support", "screw", "contain", "stick",
+)
 
 GRASP = "grasp"
 GRASP_VALUE = 128
