@@ -1,0 +1,1 @@
+"""Developer tools that read the code itself (no egomine module is imported)."""
