@@ -15,6 +15,7 @@ import logging
 
 import numpy as np
 
+from egomine.engine.context import StageResult
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.mining.dets import expand_box
@@ -97,8 +98,6 @@ def run(ctx) -> Outcome:
 
 def finalize(run_ctx, records) -> None:
     """Pack every ok sample of this run, in item order, into shards and write the run's index."""
-    from egomine.engine.context import StageResult
-
     def samples():
         for item, rec in sorted(records, key=lambda ir: ir[0].id):
             if rec is None or rec.status != "ok":
