@@ -15,6 +15,7 @@ import logging
 
 import numpy as np
 
+from egomine.engine.context import StageResult
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.mining.crop import crop_box, crop_depth
@@ -82,8 +83,6 @@ def run(ctx) -> Outcome:
 
 def finalize(run_ctx, records) -> None:
     """Pack every ok sample of this run, in item order, into shards and write the run's index."""
-    from egomine.engine.context import StageResult
-
     def samples():
         for item, rec in sorted(records, key=lambda ir: ir[0].id):
             if rec is None or rec.status != "ok":
