@@ -20,6 +20,7 @@ from egomine.engine.stage import StageSpec
 from egomine.engine.store import CorruptObjectError, ResultRecord
 from egomine.errors import EgomineError
 from egomine.fileio import Token, atomic_write
+from egomine.timing import Profile
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +49,7 @@ def _execute(run: RunContext, ctx: StageContext) -> tuple[Outcome | None, str | 
 
 
 def _commit(run: RunContext, spec: StageSpec, item_id: str, key: str, material: dict, out: Outcome | None,
-            message: str | None, seconds: float) -> tuple[ResultRecord, Token]:
+            message: str | None, seconds: float, profile: dict[str, float] | None = None) -> tuple[ResultRecord, Token]:
     outputs: dict[str, str] = {}
     if out is not None and out.status == "ok":
         # Objects first, record last: a crash in between leaves nothing that reads as done.
@@ -60,7 +61,7 @@ def _commit(run: RunContext, spec: StageSpec, item_id: str, key: str, material: 
         status="failed" if out is None else out.status,
         reason="exception" if out is None else out.reason,
         numbers={} if out is None else jsonable(out.numbers),
-        outputs=outputs, message=message, seconds=round(seconds, 4), material=material,
+        outputs=outputs, message=message, seconds=round(seconds, 4), material=material, profile=profile or {},
     )
     return rec, run.store.write_record(rec)
 
@@ -75,9 +76,10 @@ def run_dataset_stage(run: RunContext, spec: StageSpec, force: bool = False) -> 
         run.store.point_latest(spec.name, DATASET_ITEM, key)
         return rec, True
     ctx = StageContext(run, spec, None, key, params)
-    t0 = time.perf_counter()
+    t0, prof = time.perf_counter(), Profile()
     out, message = _execute(run, ctx)
-    return _commit(run, spec, DATASET_ITEM, key, material, out, message, time.perf_counter() - t0)[0], False
+    return _commit(run, spec, DATASET_ITEM, key, material, out, message, time.perf_counter() - t0,
+                   prof.stop())[0], False
 
 
 def retried(status: str, reason: str | None, spec: StageSpec, ok: dict[str, bool]) -> bool:
@@ -142,7 +144,7 @@ def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
             run.store.point_latest(name, item.id, key)
         else:
             bad = [i for i in spec.inputs if i not in spec.optional and not results[i].ok]
-            t0 = time.perf_counter()
+            t0, prof = time.perf_counter(), Profile()
             if bad:
                 up = results[bad[0]].record
                 out, message = Outcome("skipped", reason="upstream_not_ok", numbers={
@@ -151,7 +153,8 @@ def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
                 ctx = StageContext(run, spec, item, key, run.params(name), {i: results[i] for i in spec.inputs})
                 out, message = _execute(run, ctx)
             material = key_material(run, spec, item.id, upstream)
-            rec, token = _commit(run, spec, item.id, key, material, out, message, time.perf_counter() - t0)
+            rec, token = _commit(run, spec, item.id, key, material, out, message, time.perf_counter() - t0,
+                                 prof.stop())
             if rec.status == "skipped" and rec.reason != "upstream_not_ok":
                 log.info("%s %s skipped: %s %s", name, item.id, rec.reason, rec.numbers)
             elif rec.status == "failed":

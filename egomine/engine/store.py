@@ -49,6 +49,7 @@ class ResultRecord:
     message: str | None = None  # the exception text of a failed result
     seconds: float = 0.0
     material: dict[str, Any] = field(default_factory=dict)  # what the key was built from, for audits
+    profile: dict[str, float] = field(default_factory=dict)  # CPU seconds, in all and per operation (egomine.timing)
 
     def to_json(self) -> bytes:
         return json.dumps(asdict(self), sort_keys=True, indent=1).encode()

@@ -11,6 +11,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from egomine.timing import timed
+
 _DESCRIPTOR_SHAPES = {"sift": (128, np.float32), "surf": (64, np.float32), "orb": (32, np.uint8)}
 
 
@@ -78,7 +80,8 @@ def detect_and_describe(
             raise ValueError(f"mask shape {mask.shape} does not match image shape {gray.shape}")
         m = mask.astype(np.uint8) * 255
     det = _make(method, max_features)
-    kps, desc = det.detectAndCompute(gray, m)
+    with timed("features"):
+        kps, desc = det.detectAndCompute(gray, m)
     dim, dtype = _DESCRIPTOR_SHAPES[method]
     if desc is None or not kps:
         return Features(np.zeros((0, 2), np.float32), np.zeros((0, dim), dtype), method)
@@ -90,6 +93,7 @@ def detect_and_describe(
     return Features(pts, desc.astype(dtype, copy=False), method)
 
 
+@timed("matching")
 def match_features(a: Features, b: Features, ratio: float = 0.75, mutual: bool = True) -> np.ndarray:
     """Index pairs ``(i_a, i_b)`` passing Lowe's ratio test (kNN, k=2) and, optionally, a mutual check."""
     if a.method != b.method:

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from egomine.geometry.features import Features, detect_and_describe, match_features
+from egomine.timing import timed
 from egomine.types import Box
 
 ESTIMATORS = ("ransac", "magsac", "pycolmap")
@@ -124,6 +125,7 @@ def _refine(H: np.ndarray, src: np.ndarray, dst: np.ndarray, threshold_px: float
     return H2 if np.mean(e_new) < np.mean(e_old) else H
 
 
+@timed("estimation")
 def estimate_homography(
     src: np.ndarray,
     dst: np.ndarray,

@@ -17,6 +17,7 @@ import numpy as np
 
 from egomine.geometry.masks import box_mask, dilate, erode, largest_component, main_components
 from egomine.geometry.sampling import interior, snap_into_mask
+from egomine.timing import timed
 from egomine.types import Box
 
 _MAX_UPSCALE = 3.0
@@ -131,7 +132,8 @@ def _grabcut(
     cv2.setRNGSeed(0)  # GrabCut's GMM initialisation draws from OpenCV's RNG
     bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
     try:
-        cv2.grabCut(small, gc, None, bgd, fgd, max(1, iters), cv2.GC_INIT_WITH_MASK)
+        with timed("segmentation"):
+            cv2.grabCut(small, gc, None, bgd, fgd, max(1, iters), cv2.GC_INIT_WITH_MASK)
     except cv2.error:
         return out  # too few samples for a colour model: no segmentation
     fg = np.isin(gc, (cv2.GC_FGD, cv2.GC_PR_FGD)).astype(np.uint8)
@@ -157,7 +159,8 @@ def grabcut_rect(image: np.ndarray, box: Box, iters: int = 5) -> np.ndarray:
     cv2.setRNGSeed(0)
     bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
     try:
-        cv2.grabCut(image, gc, (x1, y1, x2 - x1, y2 - y1), bgd, fgd, max(1, iters), cv2.GC_INIT_WITH_RECT)
+        with timed("segmentation"):
+            cv2.grabCut(image, gc, (x1, y1, x2 - x1, y2 - y1), bgd, fgd, max(1, iters), cv2.GC_INIT_WITH_RECT)
     except cv2.error:
         return out
     out = np.isin(gc, (cv2.GC_FGD, cv2.GC_PR_FGD))

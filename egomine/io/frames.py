@@ -28,6 +28,7 @@ import numpy as np
 from egomine.errors import InputError
 from egomine.io.epic import frame_rate_for, is_epic_video_id
 from egomine.io.paths import safe_join, validate_id
+from egomine.timing import timed
 
 _JPEG_NAME = re.compile(r"(?:\./)?frame_(\d{10})\.jpg")
 # A window whose next requested frame is further than this (seconds) gets its own seek.
@@ -111,7 +112,8 @@ def jpeg_problem(data: bytes) -> str | None:
 
 def _decode_jpeg(data: bytes, where: str) -> np.ndarray:
     problem = jpeg_problem(data) if data else "empty file"
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if problem is None else None
+    with timed("decode"):
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if problem is None else None
     if img is None:
         raise InputError(where, f"corrupt JPEG: {problem or 'not decodable'}")
     return img

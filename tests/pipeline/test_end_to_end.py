@@ -86,3 +86,17 @@ def test_process_pool_gives_identical_objects(mined, tmp_path):
     assert objs(m) == objs(m2)
     shards = lambda mm: sorted(p.name for p in (mm.store_path / "shards").glob("*.mcap"))  # noqa: E731
     assert shards(m) == shards(m2) and shards(m)
+
+
+def test_every_record_says_where_its_cpu_time_went(mined):
+    from egomine.engine.results import item_results, manifest_items
+
+    m, _ = mined
+    run, items = manifest_items(m)
+    res = item_results(run, items[0])
+    pre = res["precontact"].record.profile
+    # precontact decodes frames, extracts and matches features, estimates homographies, segments.
+    assert {"cpu", "decode", "features", "matching", "estimation", "segmentation"} <= set(pre)
+    for rec in (r.record for r in res.values()):
+        ops = sum(v for k, v in rec.profile.items() if k != "cpu")
+        assert rec.profile["cpu"] >= 0 and ops <= rec.profile["cpu"] + 0.01
