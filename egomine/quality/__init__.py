@@ -11,7 +11,7 @@ from egomine.quality.calibration import (
     load_calibration,
     quality,
 )
-from egomine.quality.factors import FLOOR, NEUTRAL, WEIGHTS, factors, geometric_quality
+from egomine.quality.factors import FLOOR, NEUTRAL, SCORED, WEIGHTS, factors, geometric_quality, scored
 
-__all__ = ["CALIBRATION_FILE", "DEFAULT_MIN_QUALITY", "FLOOR", "NEUTRAL", "WEIGHTS", "factors", "fit_calibration",
-           "geometric_quality", "load_calibration", "quality"]
+__all__ = ["CALIBRATION_FILE", "DEFAULT_MIN_QUALITY", "FLOOR", "NEUTRAL", "SCORED", "WEIGHTS", "factors",
+           "fit_calibration", "geometric_quality", "load_calibration", "quality", "scored"]

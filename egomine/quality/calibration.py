@@ -1,5 +1,5 @@
-"""The calibrated quality: a logistic of the factors' geometric mean, fitted on synthetic ground
-truth (``egomine.quality_fit``) and shipped as ``egomine/data/quality_calibration.json``."""
+"""The calibrated quality: a logistic of the scored factors' geometric mean, fitted on synthetic
+ground truth (``egomine.quality_fit``) and shipped as ``egomine/data/quality_calibration.json``."""
 
 from __future__ import annotations
 
@@ -8,21 +8,22 @@ import math
 from functools import lru_cache
 from pathlib import Path
 
-from egomine.quality.factors import FLOOR, NEUTRAL, geometric_quality
+from egomine.quality.factors import FLOOR, NEUTRAL, geometric_quality, scored
 
 
 def quality(f: dict[str, float], calibration: dict | None = None) -> float:
     """The probability that the sample is right (both part masks IoU >= 0.5 with the truth): a
     logistic model of the factors' logarithms fitted on synthetic ground truth
     (``calibration``, default the shipped ``egomine/data/quality_calibration.json``; see
-    ``fit_calibration``). Without a calibration: the weighted geometric mean of the factors."""
+    ``fit_calibration``). Without a calibration: the weighted geometric mean of the scored factors
+    (``egomine.quality.factors.scored``)."""
     if not f:
         return 0.0
     cal = load_calibration() if calibration is None else calibration
     if not cal:
-        return geometric_quality(f)
+        return geometric_quality(scored(f))
     if "slope" in cal:  # a logistic of the geometric mean's logarithm (two parameters: cannot overfit)
-        z = cal["bias"] + cal["slope"] * math.log(max(FLOOR, geometric_quality(f)))
+        z = cal["bias"] + cal["slope"] * math.log(max(FLOOR, geometric_quality(scored(f))))
     else:
         z = cal["bias"] + sum(w * math.log(max(FLOOR, f.get(k, NEUTRAL))) for k, w in cal["weights"].items())
     return round(1.0 / (1.0 + math.exp(-max(-50.0, min(50.0, z)))), 4)
@@ -43,13 +44,13 @@ def load_calibration() -> dict | None:
 def fit_calibration(rows: list[tuple[dict[str, float], bool]], l2: float = 1.0, iters: int = 50,
                     per_factor: bool = False) -> dict:
     """L2-regularised logistic regression of "right" (Newton steps; numpy only). ``rows``: (factors,
-    right) per sample. By default on the log of the geometric mean alone, {"bias", "slope"}: fitted
+    right) per sample. By default on the log of the scored factors' geometric mean alone, {"bias", "slope"}: fitted
     per factor ({"bias", "weights"}, ``per_factor``) on a few dozen samples it ranked the samples of
     a preset left out of the fit worse than the plain mean (egomine.quality_fit)."""
     import numpy as np
 
     if not per_factor:
-        g = [({"geometric": geometric_quality(f)}, r) for f, r in rows]
+        g = [({"geometric": geometric_quality(scored(f))}, r) for f, r in rows]
         cal = fit_calibration(g, l2=l2, iters=iters, per_factor=True)
         return {"bias": cal["bias"], "slope": cal["weights"]["geometric"], "n": cal["n"], "n_right": cal["n_right"]}
     names = sorted({k for f, _ in rows for k in f})

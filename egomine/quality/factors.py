@@ -7,9 +7,14 @@ the second from ``evidence``: checks the ``quality`` stage recomputes from store
 that does not fit its own matches or the images, masks that moved off their prompts, masks that
 change when the same prompts are segmented a few frames away.
 
-The geometric mean lets one bad factor pull it down hard; recomputed checks weigh double because
-they test the result itself rather than an estimator's self-report. ``egomine.quality.calibration``
-turns it into a probability.
+Only the factors that judge the result itself are scored (``SCORED``): how well each part mask
+stands out, the recomputed checks, the clean view's agreement with another moment. The estimators'
+self-reports (inlier counts and ratios, reprojection on their own fit, box matches, mask fill, flags
+of the path taken) stay in the record for inspection: in the geometric mean they ranked samples worse
+(rank AUC for "both part IoUs >= 0.5", calibration set, seed 11, easy+hard+wild: 0.69 with them, 0.76
+without; bench set, seed 1: 0.83 -> 0.87, and better on each preset). The geometric mean lets one bad
+factor pull it down hard; recomputed checks weigh double because they test the result rather than
+an estimator's self-report. ``egomine.quality.calibration`` turns it into a probability.
 """
 
 from __future__ import annotations
@@ -19,6 +24,9 @@ from typing import Any
 
 NEUTRAL = 0.75  # a check that could not be made neither rewards nor condemns
 FLOOR = 0.02  # so a single zero factor does not erase how good everything else is
+SCORED = frozenset({"graspable_mask_score", "functional_mask_score", "graspable_stability", "functional_stability",
+                    "points_on_object", "prompts_in_masks", "photometric_agreement", "stored_transfer",
+                    "view_agreement", "chain_agreement"})
 WEIGHTS = {"stored_transfer": 2.0, "photometric_agreement": 2.0, "prompts_in_masks": 2.0,
            "graspable_stability": 2.0, "functional_stability": 2.0}
 
@@ -84,8 +92,13 @@ def factors(pre: dict[str, Any], seg: dict[str, Any], cor: dict[str, Any], conta
     return {k: round(v, 4) for k, v in out.items()}
 
 
+def scored(f: dict[str, float]) -> dict[str, float]:
+    """The factors of ``f`` that the quality score is made of (``SCORED``)."""
+    return {k: v for k, v in f.items() if k in SCORED}
+
+
 def geometric_quality(f: dict[str, float]) -> float:
-    """Weighted geometric mean of the factors (0 for none)."""
+    """Weighted geometric mean of the factors (0 for none); ``quality`` takes it over ``scored(f)``."""
     if not f:
         return 0.0
     wsum = sum(WEIGHTS.get(k, 1.0) for k in f)

@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "03f59118f940055bee271f78b783e5f64fe749bf0b9e6c1345b48437a282a2a0"
+PINNED = "4ae4a1da60da08541ba807370ea7b507d8c21df5d29bde1364da59e3679c7d1c"  # quality VERSION 7
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 
 import numpy as np
+import pytest
 
 from egomine import quality as q
 from egomine.evaluate import rank_auc
@@ -54,9 +55,18 @@ def test_the_default_threshold_keeps_the_asked_share_of_right_samples():
     assert kept[right].mean() >= 0.9 and kept[right].mean() < 0.95
 
 
-def test_without_a_calibration_the_geometric_mean_is_used():
-    f = {"a": 0.9, "b": 0.4}
-    assert q.quality(f, calibration={}) == q.geometric_quality(f)
+def test_without_a_calibration_the_geometric_mean_of_the_scored_factors_is_used():
+    f = {"graspable_mask_score": 0.9, "functional_mask_score": 0.4}
+    assert q.quality(f, calibration={}) == q.geometric_quality(f) == pytest.approx(0.6, abs=1e-3)
+
+
+def test_estimators_self_reports_do_not_move_the_score():
+    # The inlier count and the box match are the estimator's own account of itself: recorded, not scored.
+    judged = {"graspable_mask_score": 0.8, "functional_mask_score": 0.7, "graspable_stability": 0.9}
+    with_reports = {**judged, "homography_inliers": 0.05, "box_match": 0.1, "mask_not_box": 0.0}
+    cal = q.load_calibration()
+    assert q.quality(with_reports, cal) == q.quality(judged, cal)
+    assert q.quality({**judged, "graspable_stability": 0.1}, cal) < q.quality(judged, cal)
 
 
 # The quality stage's records hold the score computed with the shipped calibration: a new
@@ -64,6 +74,7 @@ def test_without_a_calibration_the_geometric_mean_is_used():
 CALIBRATION_VERSIONS = {
     "none": 4,
     "0ee5fc7b7f0fc792": 6,  # fitted by egomine.quality_fit on the final precontact, seed 11, easy/hard/wild 6 x 4
+    "e5146c379105526a": 7,  # the same set, the geometric mean of the scored factors only (quality.factors.SCORED)
 }
 
 
