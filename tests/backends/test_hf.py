@@ -13,11 +13,12 @@ pytest.importorskip("torch")
 pytest.importorskip("transformers")
 
 from egomine.backends import BackendError, BackendSpec, create  # noqa: E402
-from egomine.backends.bench_hf import build_dinov2, run_backend_bench  # noqa: E402
+from egomine.backends.bench_hf import run_backend_bench  # noqa: E402
 from egomine.backends.catalog import list_backends  # noqa: E402
 from egomine.backends.correspond.hf import make_dinov2  # noqa: E402
 from egomine.backends.hf_common import placement, weights_dir  # noqa: E402
 from egomine.backends.segment.hf import make_sam  # noqa: E402
+from egomine.testing.random_models import build_dinov2  # noqa: E402
 
 HF_BACKENDS = {
     ("segment", "sam"),
@@ -82,7 +83,7 @@ def test_half_precision_path_runs(tmp_path):
     """bfloat16 on the CPU stands in for float16 on a GPU: every cast between numpy and the model runs."""
     import numpy as np
 
-    from egomine.backends.bench_hf import build_sam
+    from egomine.testing.random_models import build_sam
 
     frame = np.random.default_rng(0).integers(0, 255, (60, 100, 3), dtype=np.uint8)
     sam = make_sam(str(build_sam(tmp_path / "sam")), device="cpu", dtype="bfloat16")

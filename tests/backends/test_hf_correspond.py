@@ -13,8 +13,8 @@ os.environ["HF_HUB_OFFLINE"] = "1"
 pytest.importorskip("torch")
 pytest.importorskip("transformers")
 
-from egomine.backends.bench_hf import build_dinov2  # noqa: E402
 from egomine.backends.correspond.hf import CropGeometry, Dinov2Corresponder  # noqa: E402
+from egomine.testing.random_models import build_dinov2  # noqa: E402
 
 BOX = (30.0, 20.0, 150.0, 100.0)
 

@@ -12,12 +12,12 @@ os.environ["HF_HUB_OFFLINE"] = "1"
 pytest.importorskip("torch")
 pytest.importorskip("transformers")
 
-from egomine.backends.bench_hf import build_clip, build_depth_anything, build_owlv2  # noqa: E402
 from egomine.backends.depth.hf import DepthAnythingEstimator, input_shape  # noqa: E402
 from egomine.backends.detect.hf import Owlv2Detector, boxes_to_frame, nms  # noqa: E402
 from egomine.backends.hf_common import CLIP_MEAN, CLIP_STD, depth_to_png16, png16_to_depth  # noqa: E402
 from egomine.backends.registry import BackendError  # noqa: E402
 from egomine.backends.text.hf import ClipTextEmbedder  # noqa: E402
+from egomine.testing.random_models import build_clip, build_depth_anything, build_owlv2  # noqa: E402
 
 H, W = 90, 160
 

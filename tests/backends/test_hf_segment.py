@@ -14,8 +14,8 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("transformers")
 
 from egomine.backends import BackendSpec, create  # noqa: E402
-from egomine.backends.bench_hf import build_sam  # noqa: E402
 from egomine.backends.segment.hf import SamSegmenter, resized_shape  # noqa: E402
+from egomine.testing.random_models import build_sam  # noqa: E402
 
 H, W = 90, 160  # a non-square frame: the longest side (W) maps to the model's 128
 

@@ -6,11 +6,11 @@ import pytest
 
 pytest.importorskip("transformers")
 
-from egomine.backends.bench_hf import build_dinov2, build_sam  # noqa: E402
 from egomine.backends.registry import BackendError  # noqa: E402
 from egomine.engine import runner  # noqa: E402
 from egomine.engine.store import Store  # noqa: E402
 from egomine.errors import ManifestError  # noqa: E402
+from egomine.testing.random_models import build_dinov2, build_sam  # noqa: E402
 from tests.conftest import make_manifest  # noqa: E402
 
 

@@ -22,8 +22,8 @@ def test_classical_depth_is_the_declared_ramp_and_says_so() -> None:
 
 def test_depth_anything_source_and_range(tmp_path) -> None:
     pytest.importorskip("transformers")
-    from egomine.backends.bench_hf import build_depth_anything
     from egomine.backends.depth.hf import DepthAnythingEstimator
+    from egomine.testing.random_models import build_depth_anything
 
     est = DepthAnythingEstimator(str(build_depth_anything(tmp_path / "da")), device="cpu", input_size=56)
     crop = np.random.default_rng(1).integers(0, 255, (50, 64, 3), dtype=np.uint8)

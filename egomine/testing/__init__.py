@@ -1,0 +1,1 @@
+"""Helpers for tests and benchmarks: randomly initialised model folders (random_models)."""
