@@ -1,2 +1,2 @@
-"""Annotation QA: rerun recordings (recording), the HTML run report (report), review decisions (review)
-and their CLI commands (cli). The recomputed quality evidence is in egomine.quality.evidence."""
+"""Annotation QA: rerun recordings (recording), the HTML run report (report), review decisions (review);
+their commands are in egomine.cli.qa. The recomputed quality evidence is in egomine.quality.evidence."""

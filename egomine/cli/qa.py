@@ -2,22 +2,18 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
-from egomine.errors import EXIT_ITEMS_FAILED, EgomineError
-
-
-def _manifest(args):
-    from egomine.manifest import load_manifest
-
-    return load_manifest(args.manifest)
+from egomine.cli.common import load_manifest_arg, open_shard_index
+from egomine.errors import EXIT_ITEMS_FAILED
 
 
 def cmd_qa(args) -> int:
     from egomine.qa.recording import write_recording
 
-    m = _manifest(args)
+    m = load_manifest_arg(args)
     problems: list[tuple[str, str]] = []
     out = write_recording(m, Path(args.out or m.store_path / f"qa-{m.name}.rrd"), items=args.items,
                           spawn=args.spawn, serve=args.serve, stride=args.stride, problems=problems)
@@ -41,7 +37,7 @@ def cmd_qa(args) -> int:
 def cmd_report(args) -> int:
     from egomine.qa.report import write_report
 
-    m = _manifest(args)
+    m = load_manifest_arg(args)
     problems: list[tuple[str, str]] = []
     out = write_report(m, Path(args.out or m.store_path / f"report-{m.name}.html"), seed=args.seed, problems=problems)
     print(f"report written to {out}")
@@ -52,18 +48,13 @@ def cmd_report(args) -> int:
 
 
 def _qualities(m) -> dict[str, float]:
-    from egomine.shards.index import ShardIndex, run_index_path
-
-    path = run_index_path(m.store_path, m.name)
-    if not path.exists():
-        raise EgomineError(f"{path}: no shards yet; run `egomine run shard -m {m.path}` first")
-    return {e.sample_id: e.quality for e in ShardIndex.load(path)}
+    return {e.sample_id: e.quality for e in open_shard_index(m)}
 
 
 def cmd_review(args) -> int:
     from egomine.qa.review import decisions, review, summary
 
-    m = _manifest(args)
+    m = load_manifest_arg(args)
     qualities = _qualities(m)
     made = review(m.store_path, accept=args.accept or (), reject=args.reject or (), threshold=args.reject_below,
                   undo=args.undo or (), qualities=qualities)
@@ -78,7 +69,7 @@ def cmd_review(args) -> int:
     return 0
 
 
-def add_commands(sub) -> None:
+def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add the ``qa``, ``report`` and ``review`` subcommands to an argparse subparsers object."""
     q = sub.add_parser("qa", help="write a rerun recording (.rrd) of every mining decision")
     q.add_argument("-m", "--manifest", required=True)

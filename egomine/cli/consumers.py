@@ -2,19 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
+from egomine.cli.common import load_manifest_arg, open_shard_index
 from egomine.errors import EgomineError
-
-
-def _index(m):
-    from egomine.shards.index import ShardIndex, run_index_path
-
-    path = run_index_path(m.store_path, m.name)
-    if not path.exists():
-        raise EgomineError(f"{path}: no shards yet; run `egomine run shard -m {m.path}` first")
-    return ShardIndex.load(path)
 
 
 def _selection(m, args):
@@ -22,7 +15,7 @@ def _selection(m, args):
     from egomine.qa.review import decisions
     from egomine.shards.dataset import select
 
-    index = _index(m)
+    index = open_shard_index(m)
     dec = decisions(m.store_path)
     rejected = {s for s, d in dec.items() if d == "rejected"}
     entries = select(index, nouns=set(args.nouns) if args.nouns else None, min_quality=args.min_quality,
@@ -43,9 +36,7 @@ def _split(index, entries, args):
 
 def cmd_export(args) -> int:
     from egomine.export import export_gat, export_locate, export_ooal
-    from egomine.manifest import load_manifest
-
-    m = load_manifest(args.manifest)
+    m = load_manifest_arg(args)
     index, entries, provenance = _selection(m, args)
     split = _split(index, entries, args)
     kw = {"provenance": provenance, "overwrite": args.overwrite, "split": split}
@@ -88,12 +79,11 @@ def _held_out(index, entries, args) -> tuple[set[str], str]:
 
 
 def cmd_train(args) -> int:
-    from egomine.manifest import load_manifest
     from egomine.shards.dataset import ShardDataset
     from egomine.train import GATConfig, train_gat
     from egomine.vocab import AFFORDANCES
 
-    m = load_manifest(args.manifest)
+    m = load_manifest_arg(args)
     index, entries, _ = _selection(m, args)
     if args.tiny:
         backbone = {"tiny_backbone": {"hidden_size": 32, "num_hidden_layers": 2, "num_attention_heads": 2,
@@ -143,7 +133,8 @@ def _grasp_table(res: dict) -> str:
     return "\n".join(lines)
 
 
-def add_commands(sub) -> None:
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``export``, ``train``, ``eval`` and ``grasp-sim`` to the ``egomine`` parser's subparsers."""
     from egomine.export.split import DEFAULT_SPLIT_BY, DEFAULT_TEST_FRACTION, SPLIT_BY
     from egomine.quality import DEFAULT_MIN_QUALITY
 

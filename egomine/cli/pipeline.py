@@ -1,16 +1,14 @@
-"""The ``egomine`` command."""
+"""``egomine run``, ``status``, ``synth``, ``check``, ``models``, ``scrub`` and ``clips``: mining a manifest."""
 
 from __future__ import annotations
 
 import argparse
 import json
-import logging
-import os
 import sys
 from pathlib import Path
 
+from egomine.cli.common import load_manifest_arg
 from egomine.errors import (
-    EXIT_INTERRUPTED,
     EXIT_ITEMS_FAILED,
     EXIT_NOTHING_PRODUCED,
     EXIT_OK,
@@ -18,14 +16,6 @@ from egomine.errors import (
     EXIT_REFUSED,
     EgomineError,
 )
-
-log = logging.getLogger("egomine")
-
-
-def _manifest(args):
-    from egomine.manifest import load_manifest
-
-    return load_manifest(args.manifest)
 
 
 def _print_summary(summary) -> None:
@@ -97,7 +87,7 @@ def cmd_run(args) -> int:
     from egomine.engine.runner import RunAborted, run_pipeline
     from egomine.engine.store import Store
 
-    m = _manifest(args)
+    m = load_manifest_arg(args)
     try:
         summary = run_pipeline(m, args.stage, items=args.items, force=args.force, fail_fast=args.fail_fast,
                                workers=args.workers, executor=args.executor, progress=not args.quiet)
@@ -113,7 +103,7 @@ def cmd_status(args) -> int:
     from egomine.engine.status import format_status, pipeline_status
     from egomine.shards.index import damaged_shards, run_index_path
 
-    m = _manifest(args)
+    m = load_manifest_arg(args)
     status, n = pipeline_status(m)
     damaged = damaged_shards(run_index_path(m.store_path, m.name))
     if args.json:
@@ -146,7 +136,7 @@ def ensure_synthetic(m, *, force: bool = False) -> Path | None:
 
 def cmd_synth(args) -> int:
     if args.manifest:
-        m = _manifest(args)
+        m = load_manifest_arg(args)
         if m.synth is None:
             raise EgomineError(f"{args.manifest}: no 'synth' section; pass --out instead")
         root = ensure_synthetic(m, force=args.force)
@@ -168,7 +158,7 @@ def cmd_check(args) -> int:
     from egomine.engine.validate import validate_stage_config
     from egomine.io.dataset import Dataset
 
-    m = _manifest(args)
+    m = load_manifest_arg(args)
     # The stage parameters and backends `run` would refuse, refused here too (before any file is read).
     validate_stage_config(RunContext(m, discover()))
     dataset = Dataset(m.dataset, m.base_dir)
@@ -193,7 +183,7 @@ def cmd_models(args) -> int:
 
     backends = None
     if args.manifest:
-        backends = {k: v.model_dump() for k, v in _manifest(args).backends.items()}
+        backends = {k: v.model_dump() for k, v in load_manifest_arg(args).backends.items()}
     print(f"{'capability':<11}{'backend':<16}{'weights':<9}{'chosen':<8}{'found':<7}description")
     for r in list_backends(backends):
         found = "" if r.get("weights") is None else ("yes" if r.get("weights_exists") else "NO")
@@ -205,18 +195,12 @@ def cmd_models(args) -> int:
 def cmd_scrub(args) -> int:
     from egomine.engine.store import Store
 
-    m = _manifest(args)
+    m = load_manifest_arg(args)
     res = Store(m.store_path).scrub(tmp_age_s=args.tmp_age_s)
     print(f"store {m.store_path}: " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in res.items()))
     if res["corrupt_removed"] or res["corrupt_shards_removed"]:
         print(f"the next `egomine run shard -m {args.manifest}` recomputes what was removed")
     return EXIT_OK
-
-
-def cmd_bench(args) -> int:
-    from egomine.bench import main as bench_main
-
-    return bench_main(args.rest)
 
 
 def cmd_clips(args) -> int:
@@ -227,7 +211,7 @@ def cmd_clips(args) -> int:
     from egomine.engine.store import Store
     from egomine.mining.pairing import format_decisions, summarize
 
-    m = _manifest(args)
+    m = load_manifest_arg(args)
     run_pipeline(m, "clips", progress=False)
     store = Store(m.store_path)
     rec = store.read_record("clips", store.latest_key("clips", DATASET_ITEM))
@@ -242,11 +226,8 @@ def cmd_clips(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="egomine", description=__doc__)
-    p.add_argument("-v", "--verbose", action="count", default=0, help="-v: info (each skip), -vv: debug")
-    sub = p.add_subparsers(dest="cmd", required=True)
-
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add the pipeline's sub-commands to the ``egomine`` parser's subparsers."""
     r = sub.add_parser("run", help="run a stage and whatever it needs that is missing or stale")
     r.add_argument("stage", help="stage name (e.g. shard for the whole pipeline)")
     r.add_argument("-m", "--manifest", required=True)
@@ -292,47 +273,3 @@ def build_parser() -> argparse.ArgumentParser:
     cl.add_argument("--items", nargs="+", help="take ids or glob patterns")
     cl.add_argument("--explain", action="store_true", help="one line per take: its decision and why")
     cl.set_defaults(func=cmd_clips)
-
-    b = sub.add_parser("bench", help="accuracy and speed against synthetic ground truth")
-    b.add_argument("rest", nargs=argparse.REMAINDER)
-    b.set_defaults(func=cmd_bench)
-
-    for extra in _extra_commands():
-        extra(sub)
-    return p
-
-
-def _extra_commands() -> list:
-    from egomine.consumers_cli import add_commands as consumers
-    from egomine.qa.cli import add_commands as qa
-
-    return [consumers, qa]
-
-
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["bench"]:  # the benchmark has its own options
-        from egomine.bench import main as bench_main
-
-        return bench_main(argv[1:])
-    args = build_parser().parse_args(argv)
-    level = logging.WARNING - 10 * min(args.verbose, 2)
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        return args.func(args)
-    except EgomineError as e:
-        print(f"egomine: error: {e}", file=sys.stderr)
-        return EXIT_REFUSED
-    except BrokenPipeError:  # `egomine status | head`: the reader left, nothing is wrong
-        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - keep interpreter shutdown quiet
-        return EXIT_OK
-    except OSError as e:  # the machine's, not egomine's: a file that cannot be read or written
-        print(f"egomine: error: {e}", file=sys.stderr)
-        return EXIT_REFUSED
-    except KeyboardInterrupt:
-        print("egomine: interrupted; finished results are kept in the store", file=sys.stderr)
-        return EXIT_INTERRUPTED
-
-
-if __name__ == "__main__":
-    sys.exit(main())
