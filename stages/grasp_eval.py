@@ -9,7 +9,7 @@ in baseline mode (whole object) for comparison. Such depth is a smooth prior wit
 so the search is ``outline`` by default: top-down antipodal pairs on the mask's outline
 (``egomine.grasp.outline``); ``surface`` is the 3D search for metric RGB-D.
 The depth used (millimetres, 16-bit PNG, zero away from the object) is stored for the QA
-recording's point cloud. Accuracy against synthetic truth: ``egomine.grasp.video_eval``.
+recording's point cloud. Accuracy against synthetic truth: ``egomine.bench.grasp_video``.
 Physical outcomes are measured in simulation by ``egomine grasp-sim`` (egomine.grasp.evaluate).
 Not part of the ``shard`` pipeline: run it with ``egomine run grasp_eval -m M``.
 """

@@ -1,4 +1,4 @@
-"""The sample-level judge of egomine.evaluate on crafted inputs: AUC, un-cropping, scoring, summary."""
+"""The sample-level judge of egomine.bench.evaluate on crafted inputs: AUC, un-cropping, scoring, summary."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from egomine.evaluate import Accuracy, SampleAccuracy, rank_auc, score_sample, uncrop
+from egomine.bench.evaluate import Accuracy, SampleAccuracy, rank_auc, score_sample, uncrop
 
 
 def test_rank_auc_by_hand():

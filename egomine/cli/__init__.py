@@ -2,7 +2,7 @@
 
 # The single entry (``egomine`` and ``python -m egomine.cli`` both call ``main``). One module per
 # group of commands, each adding its sub-commands: pipeline (run, status, synth, check, models,
-# scrub, clips), bench, consumers (export, train, eval,
+# scrub, clips), bench (bench and its scale / quality-fit parts), consumers (export, train, eval,
 # grasp-sim), qa (qa, report, review); common holds what they share.
 
 from __future__ import annotations
@@ -25,12 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["bench"]:  # the benchmark has its own options
-        from egomine.bench import main as bench_main
-
-        return bench_main(argv[1:])
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     return call(args.func, args)

@@ -6,7 +6,7 @@ grasps, from the search's parts: ``types`` (intrinsics, gripper, grasp), ``point
 ``candidates`` (the 3D surface search's contact pairs, for metric depth), ``outline`` (a
 top-down search on the mask outline, for video pseudo-depth), ``gripper`` (the gripper's boxes)
 and ``select`` (collision-checked approaches, scores, ranking). ``pose`` poses the gripper boxes
-for drawing; ``video_eval`` scores the ``grasp_eval`` stage against synthetic ground truth;
+for drawing (egomine.bench.grasp_video scores the ``grasp_eval`` stage against synthetic ground truth);
 ``sim`` builds procedural two-part tools in MuJoCo and executes a grasp and a task primitive;
 ``evaluate`` runs seeded trials and reports the three success rates per mode.
 """

@@ -13,11 +13,11 @@ pytest.importorskip("torch")
 pytest.importorskip("transformers")
 
 from egomine.backends import BackendError, BackendSpec, create  # noqa: E402
-from egomine.backends.bench_hf import run_backend_bench  # noqa: E402
 from egomine.backends.catalog import list_backends  # noqa: E402
 from egomine.backends.correspond.hf import make_dinov2  # noqa: E402
 from egomine.backends.hf_common import placement, weights_dir  # noqa: E402
 from egomine.backends.segment.hf import make_sam  # noqa: E402
+from egomine.bench.backends import run_backend_bench  # noqa: E402
 from egomine.testing.random_models import build_dinov2  # noqa: E402
 
 HF_BACKENDS = {

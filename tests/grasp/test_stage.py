@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from egomine.bench.grasp_video import contacts_on_part, evaluate_grasps
 from egomine.engine import runner
 from egomine.engine.results import item_results, manifest_items
-from egomine.grasp.video_eval import contacts_on_part, evaluate_grasps
 from tests.conftest import make_manifest
 
 

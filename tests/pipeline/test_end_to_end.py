@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from egomine.bench.evaluate import evaluate_store
 from egomine.engine import item_run, runner
 from egomine.engine.status import pipeline_status
-from egomine.evaluate import evaluate_store
 from egomine.shards.index import ShardIndex
 from egomine.synth.truth import load_ground_truth
 from tests.conftest import make_manifest

@@ -1,4 +1,4 @@
-"""The quality score is a calibrated probability (egomine.quality, egomine.quality_fit)."""
+"""The quality score is a calibrated probability (egomine.quality, egomine.bench.quality_fit)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import hashlib
 import numpy as np
 
 from egomine import quality as q
-from egomine.evaluate import rank_auc
-from egomine.quality_fit import threshold_for
+from egomine.bench.evaluate import rank_auc
+from egomine.bench.quality_fit import threshold_for
 
 
 def _rows(n: int = 200, seed: int = 0):
@@ -63,7 +63,7 @@ def test_without_a_calibration_the_geometric_mean_is_used():
 # calibration must come with a new stage VERSION, or old stores would keep old scores.
 CALIBRATION_VERSIONS = {
     "none": 4,
-    "0ee5fc7b7f0fc792": 6,  # fitted by egomine.quality_fit on the final precontact, seed 11, easy/hard/wild 6 x 4
+    "0ee5fc7b7f0fc792": 6,  # fitted by egomine.bench.quality_fit on the final precontact, seed 11, easy/hard/wild 6 x 4
 }
 
 

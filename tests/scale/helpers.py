@@ -1,6 +1,6 @@
-"""What two stores must agree on (see egomine.bench_scale)."""
+"""What two stores must agree on (see egomine.bench.scale)."""
 
-from egomine.bench_scale import store_state as snapshot
-from egomine.bench_scale import write_manifest
+from egomine.bench.scale import store_state as snapshot
+from egomine.bench.scale import write_manifest
 
 __all__ = ["snapshot", "write_manifest"]

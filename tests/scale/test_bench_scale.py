@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from egomine.bench_scale import format_scale, replicate
+from egomine.bench.scale import format_scale, replicate
 from egomine.engine.runner import run_pipeline
 from egomine.io.epic import read_narrations
 from tests.conftest import make_manifest
@@ -65,7 +65,7 @@ def test_noop_rerun_of_a_cached_store_starts_no_worker_and_imports_no_model_libr
 
 
 def test_synthetic_cached_store_is_a_noop_for_the_engine(synth_root, tmp_path):
-    from egomine.bench_scale import build_cached_store
+    from egomine.bench.scale import build_cached_store
     from egomine.manifest import load_manifest
     from egomine.shards.index import ShardIndex, run_index_path
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import os
 
-from egomine.bench_scale import kill_and_resume
+from egomine.bench.scale import kill_and_resume
 
 KILLS = int(os.environ.get("EGOMINE_CRASH_KILLS", "20"))
 

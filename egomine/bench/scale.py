@@ -1,4 +1,4 @@
-"""``egomine bench --scale``: how the engine scales on this machine.
+"""``egomine bench scale`` (and ``egomine bench --parts scale``): how the engine scales on this machine.
 
 Measures, on synthetic data replicated to many items (the narrations of one generated dataset
 copied under new ids, the frames hard-linked, so every copy is a real item with real work):
@@ -14,7 +14,6 @@ Every run is a child process, so peak RSS is that run's alone and imports are co
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import json
@@ -30,7 +29,9 @@ from pathlib import Path
 
 import yaml
 
+from egomine.bench.configs import bench_manifest
 from egomine.engine.store import Store
+from egomine.synth import generate
 
 NARRATIONS = "EPIC_100_train.csv"
 
@@ -63,7 +64,7 @@ def replicate(base: Path, out: Path, copies: int, *, beyond_video: bool = False)
 
 def _child(root: Path, store: Path, executor: str, workers: int) -> dict:
     """Run the pipeline in a child process; its wall time, peak RSS and item count."""
-    cmd = [sys.executable, "-m", "egomine.bench_scale", "--child", str(root), str(store), executor, str(workers)]
+    cmd = [sys.executable, "-m", "egomine.bench.scale", str(root), str(store), executor, str(workers)]
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     out, err = p.communicate()
@@ -77,7 +78,6 @@ def _child(root: Path, store: Path, executor: str, workers: int) -> dict:
 def _child_main(root: str, store: str, executor: str, workers: int) -> None:
     import resource
 
-    from egomine.bench import bench_manifest
     from egomine.engine.runner import run_pipeline
 
     m = bench_manifest(Path(root), "scale", {}, Path(store))
@@ -255,7 +255,6 @@ def noop_bench(out: Path | None = None, n_items: int = 10000, seed: int = 0) -> 
     interpreter start and imports included)."""
     from egomine.engine.runner import run_pipeline
     from egomine.manifest import load_manifest
-    from egomine.synth import generate
 
     own = out is None
     out = Path(tempfile.mkdtemp(prefix="egomine-noop-")) if own else Path(out)
@@ -300,7 +299,6 @@ def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_cop
                     noop_copies: int = 333, ray: bool = True, kills: int = 50, seed: int = 0,
                     noop_items: int = 10000) -> dict:
     """Measure no-op re-runs, throughput, memory vs items and kill/resume; returns the numbers."""
-    from egomine.synth import generate
 
     own = out is None
     out = Path(tempfile.mkdtemp(prefix="egomine-scale-")) if own else Path(out)
@@ -381,33 +379,5 @@ def format_scale(res: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="egomine bench --scale")
-    ap.add_argument("--child", nargs=4, metavar=("ROOT", "STORE", "EXECUTOR", "WORKERS"), help=argparse.SUPPRESS)
-    ap.add_argument("--out", help="keep the data and stores here (default: a temporary folder)")
-    ap.add_argument("--copies", type=int, default=10)
-    ap.add_argument("--no-ray", action="store_true")
-    ap.add_argument("--kills", type=int, default=50, help="SIGKILLs for the crash/resume check (0: skip)")
-    ap.add_argument("--results", default="bench-results", help="folder for scale.json and scale.md")
-    ap.add_argument("--noop-items", type=int, default=10000, help="items of the cached store for the no-op re-run")
-    ap.add_argument("--noop-only", action="store_true", help="only the no-op re-run of a large cached store")
-    a = ap.parse_args(argv)
-    if a.child:
-        _child_main(a.child[0], a.child[1], a.child[2], int(a.child[3]))
-        return 0
-    if a.noop_only:
-        res = noop_bench(Path(a.out) / "noop" if a.out else None, n_items=a.noop_items)
-        print(json.dumps(res, indent=1))
-        return 0
-    res = run_scale_bench(Path(a.out) if a.out else None, copies=a.copies, ray=not a.no_ray, kills=a.kills,
-                          noop_items=a.noop_items)
-    results = Path(a.results)
-    results.mkdir(parents=True, exist_ok=True)
-    (results / "scale.json").write_text(json.dumps(res, indent=1))
-    (results / "scale.md").write_text(format_scale(res) + "\n")
-    print(format_scale(res))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # the child run of ``_child`` (the command is ``egomine bench scale``)
+    _child_main(sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]))

@@ -1,4 +1,5 @@
-"""A latency benchmark of the transformers backends on random weights (egomine.testing.random_models)."""
+"""The benchmark's backends part: per-call latency of each learned backend on random weights
+(egomine.testing.random_models: tiny, or SAM / DINOv2 at real size to time a GPU)."""
 
 from __future__ import annotations
 

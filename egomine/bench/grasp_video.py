@@ -100,7 +100,7 @@ def _summary(items: list[ItemGrasps]) -> dict[str, float]:
 
 
 def grasp_rows(summary: dict[str, float]) -> list[dict]:
-    """One row per mode (flat dicts, for ``egomine.bench.format_rows``)."""
+    """One row per mode (flat dicts, for ``egomine.bench.tables.format_rows``)."""
     return [{"mode": m, "part": _TARGET[m], "items with a grasp (%)": summary[f"{m}_items_pct"],
              "both contacts on part (%)": summary[f"{m}_on_part_pct"],
              "within 2 px (%)": summary[f"{m}_on_part_tol_pct"],

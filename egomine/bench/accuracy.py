@@ -1,0 +1,83 @@
+"""The benchmark's accuracy part: mine each preset's synthetic data with each configuration and
+score the store against the truth (per interaction, and per shard sample as a trainer reads it)."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+from egomine.bench.configs import CONFIGS, bench_manifest
+from egomine.bench.evaluate import evaluate_store
+from egomine.engine.runner import run_pipeline
+from egomine.synth import generate
+
+ROWS = [
+    ("precontact_valid_pct", "pre-contact frame valid (%)", "{:.1f}"),
+    ("homography_median_px", "homography error, median (px)", "{:.2f}"),
+    ("grasp_inside_pct", "grasp points in graspable part (%)", "{:.1f}"),
+    ("functional_inside_pct", "functional point in functional part (%)", "{:.1f}"),
+    ("graspable_iou_median", "graspable mask IoU, median", "{:.3f}"),
+    ("functional_iou_median", "functional mask IoU, median", "{:.3f}"),
+    ("yield_pct", "yield (% reaching a shard)", "{:.1f}"),
+    # Per shard sample, scored at the sample's own frame (what a trainer reads).
+    ("take_yield_pct", "takes reaching a shard (%)", "{:.1f}"),
+    ("clean_view_pct", "samples at a clean view (%)", "{:.1f}"),
+    ("sample_graspable_iou_median", "sample graspable IoU, median", "{:.3f}"),
+    ("sample_functional_iou_median", "sample functional IoU, median", "{:.3f}"),
+    ("sample_grasp_inside_pct", "sample grasp points in graspable part (%)", "{:.1f}"),
+    ("sample_part_iou_below_half_pct", "samples with a part IoU < 0.5 (%)", "{:.1f}"),
+    ("sample_functional_inside_tooluse_pct", "functional point in part, tool-use path (%)", "{:.1f}"),
+    ("sample_functional_inside_far_end_pct", "functional point in part, far-end path (%)", "{:.1f}"),
+    ("quality_auc", "quality AUC (both part IoUs >= 0.5)", "{:.3f}"),
+]
+
+
+def bench_preset(out: Path, preset: str, videos: int, per_video: int, workers: int, seed: int,
+                 configs: list[str] | None = None) -> dict:
+    root = out / f"data-{preset}"
+    t0 = time.perf_counter()
+    if not (root / "EPIC_100_train.csv").exists():
+        generate(root, preset=preset, seed=seed, n_videos=videos, interactions_per_video=per_video)
+    gen_s = time.perf_counter() - t0
+    result = {"preset": preset, "generate_s": round(gen_s, 1), "configs": {}}
+    for name in configs or list(CONFIGS):
+        config = CONFIGS[name]
+        store = out / f"store-{preset}-{name}"
+        m = bench_manifest(root, preset, config, store)
+        t0 = time.perf_counter()
+        summary = run_pipeline(m, "shard", workers=workers, executor="process" if workers > 1 else "local",
+                               progress=False)
+        wall = time.perf_counter() - t0
+        acc = evaluate_store(m)
+        s = acc.summary()
+        s["interactions_per_min"] = round(60.0 * summary.items / wall, 1) if wall > 0 else None
+        s["wall_s"] = round(wall, 1)
+        s["seconds_per_stage"] = {k: round(v, 3) for k, v in acc.seconds.items()}
+        s["skips"] = dict(acc.skips)
+        s["sample_rows"] = [asdict(r) for r in acc.samples]
+        result["configs"][name] = s
+    return result
+
+
+def format_result(r: dict) -> str:
+    names = list(r["configs"])
+    lines = [f"### preset `{r['preset']}` ({r['configs'][names[0]]['interactions']} interactions, "
+             f"generated in {r['generate_s']} s)", "",
+             "| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    def cell(v, fmt: str) -> str:
+        return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
+
+    for key, label, fmt in ROWS:
+        lines.append(f"| {label} | " + " | ".join(cell(r["configs"][n].get(key), fmt) for n in names) + " |")
+    lines.append("| interactions per minute (end to end) | "
+                 + " | ".join(str(r["configs"][n]["interactions_per_min"]) for n in names) + " |")
+    stages = list(r["configs"][names[0]]["seconds_per_stage"])
+    for st in stages:
+        lines.append(f"| s/item `{st}` | " + " | ".join(
+            f"{r['configs'][n]['seconds_per_stage'].get(st, 0):.3f}" for n in names) + " |")
+    lines += ["", "skip reasons: " + "; ".join(
+        f"{n}: " + (", ".join(f"{k} {v}" for k, v in sorted(r["configs"][n]["skips"].items())) or "none")
+        for n in names), ""]
+    return "\n".join(lines)
