@@ -36,6 +36,7 @@ ROWS = [
 
 def bench_preset(out: Path, preset: str, videos: int, per_video: int, workers: int, seed: int,
                  configs: list[str] | None = None) -> dict:
+    """Generate (or reuse) ``out/data-<preset>``, mine it with each of ``configs`` and score each store."""
     root = out / f"data-{preset}"
     t0 = time.perf_counter()
     if not (root / "EPIC_100_train.csv").exists():
@@ -62,6 +63,7 @@ def bench_preset(out: Path, preset: str, videos: int, per_video: int, workers: i
 
 
 def format_result(r: dict) -> str:
+    """One preset's markdown table: a column per configuration."""
     names = list(r["configs"])
     lines = [f"### preset `{r['preset']}` ({r['configs'][names[0]]['interactions']} interactions, "
              f"generated in {r['generate_s']} s)", "",

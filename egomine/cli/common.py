@@ -3,14 +3,20 @@ error becomes an exit code (README "Exit codes")."""
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from egomine.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_REFUSED, EgomineError
 
+if TYPE_CHECKING:
+    from egomine.manifest import Manifest
+    from egomine.shards.index import ShardIndex
 
-def load_manifest_arg(args):
+
+def load_manifest_arg(args: argparse.Namespace) -> Manifest:
     """The manifest of ``-m/--manifest``."""
     # Imported here: pydantic and the manifest schema are not needed for ``egomine --help``.
     from egomine.manifest import load_manifest
@@ -18,7 +24,7 @@ def load_manifest_arg(args):
     return load_manifest(args.manifest)
 
 
-def open_shard_index(m):
+def open_shard_index(m: Manifest) -> ShardIndex:
     """The run's shard index; an EgomineError saying how to make one when no run wrote it."""
     from egomine.shards.index import ShardIndex, run_index_path
 
@@ -28,7 +34,7 @@ def open_shard_index(m):
     return ShardIndex.load(path)
 
 
-def call(func: Callable[..., int], args) -> int:
+def call(func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
     """``func(args)``'s exit code; errors egomine reports (and the machine's) print one line, no traceback."""
     try:
         return func(args)
