@@ -189,8 +189,9 @@ def build_cached_store(base: Path, out: Path, n_items: int, seed: int = 0) -> tu
     records under the copies' own keys (the same objects), written without fsync: building 10,000
     items takes seconds, not the hours mining them would."""
     from egomine.engine.context import RunContext
+    from egomine.engine.item_run import items_from
     from egomine.engine.itemkeys import item_key, key_material
-    from egomine.engine.runner import items_from, plan_for, run_pipeline
+    from egomine.engine.runner import plan_for, run_pipeline
     from egomine.engine.stage import discover
     from egomine.manifest import load_manifest
 
@@ -229,7 +230,7 @@ def build_cached_store(base: Path, out: Path, n_items: int, seed: int = 0) -> tu
             r = src[name]
             outputs = dict(r.outputs)
             if name == "shard" and "data" in outputs:  # a sample's metadata names its own item
-                from egomine.engine.keys import canonical_json, sha256_hex
+                from egomine.fileio import canonical_json, sha256_hex
 
                 data = canonical_json({**run.store.get_json(outputs["data"]), "sample_id": it.id})
                 outputs["data"] = sha256_hex(data)
