@@ -6,14 +6,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pytest
-
 from egomine.tools.import_graph import Import, find_cycle, imports, internal, module_graph
 
 FOUND = internal(imports())
-
-# Modules the house-bench branch moves into egomine/bench/ (and the CLI into egomine/cli/).
-MOVED_BY_BENCH = "egomine.bench, egomine.bench_scale, egomine.evaluate, egomine.quality_fit, egomine.grasp.video_eval"
 
 
 def under(module: str, *packages: str) -> bool:
@@ -30,7 +25,6 @@ def test_no_import_cycle_at_module_level() -> None:
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
-@pytest.mark.xfail(strict=False, reason=f"{MOVED_BY_BENCH} are moved into egomine/bench/ by the house-bench branch")
 def test_only_bench_synth_and_the_cli_import_bench_or_synth() -> None:
     # The benchmark and the synthetic worlds sit on top: the engine, the stages and the library
     # never need them; the CLI reaches them only inside the commands that use them.
@@ -45,7 +39,6 @@ def test_shards_import_nothing_of_the_engine() -> None:
     assert not bad, "egomine.shards must stand without the engine:" + listing(bad)
 
 
-@pytest.mark.xfail(strict=False, reason="egomine.grasp.video_eval is moved into egomine/bench/ by the house-bench branch")
 def test_grasp_backends_and_shards_import_neither_bench_nor_synth() -> None:
     bad = [i for i in FOUND if under(i.source, "egomine.grasp", "egomine.backends", "egomine.shards")
            and under(i.target, "egomine.bench", "egomine.synth")]

@@ -1,5 +1,5 @@
 """The calibrated quality: a logistic of the factors' geometric mean, fitted on synthetic ground
-truth (``egomine.quality_fit``) and shipped as ``egomine/data/quality_calibration.json``."""
+truth (``egomine.bench.quality_fit``) and shipped as ``egomine/data/quality_calibration.json``."""
 
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ def fit_calibration(rows: list[tuple[dict[str, float], bool]], l2: float = 1.0, 
     """L2-regularised logistic regression of "right" (Newton steps; numpy only). ``rows``: (factors,
     right) per sample. By default on the log of the geometric mean alone, {"bias", "slope"}: fitted
     per factor ({"bias", "weights"}, ``per_factor``) on a few dozen samples it ranked the samples of
-    a preset left out of the fit worse than the plain mean (egomine.quality_fit)."""
+    a preset left out of the fit worse than the plain mean (egomine.bench.quality_fit)."""
     import numpy as np
 
     if not per_factor:
@@ -72,6 +72,6 @@ def fit_calibration(rows: list[tuple[dict[str, float], bool]], l2: float = 1.0, 
 
 
 # Default of --min-quality for export, ShardDataset and train: samples whose meta["quality"] is below
-# it are dropped. The shipped calibration's threshold (egomine.quality_fit: it keeps 90 % of the right
+# it are dropped. The shipped calibration's threshold (egomine.bench.quality_fit: it keeps 90 % of the right
 # samples of its calibration set); 0.0, keeping everything, where no calibration is shipped.
 DEFAULT_MIN_QUALITY: float = float((load_calibration() or {}).get("min_quality", 0.0))
