@@ -56,10 +56,34 @@ def bench_preset(out: Path, preset: str, videos: int, per_video: int, workers: i
         s["interactions_per_min"] = round(60.0 * summary.items / wall, 1) if wall > 0 else None
         s["wall_s"] = round(wall, 1)
         s["seconds_per_stage"] = {k: round(v, 3) for k, v in acc.seconds.items()}
+        s["cpu_per_stage"] = acc.cpu
         s["skips"] = dict(acc.skips)
         s["sample_rows"] = [asdict(r) for r in acc.samples]
         result["configs"][name] = s
     return result
+
+
+def cost_profile(r: dict) -> str:
+    """Per configuration: CPU seconds per interaction, per stage and per operation (egomine.timing),
+    "other" being what no operation counted (the stages' own numpy and OpenCV work)."""
+    out = []
+    for name, c in r["configs"].items():
+        per = c.get("cpu_per_stage") or {}
+        if not per:
+            continue
+        ops = sorted({op for d in per.values() for op in d if op != "cpu"})
+        out += [f"CPU seconds per interaction, `{name}` (summed over stages: "
+                f"{sum(d.get('cpu', 0.0) for d in per.values()):.3f})", "",
+                "| stage | cpu | " + " | ".join(ops) + " | other |", "|---|---|" + "---|" * (len(ops) + 1)]
+        for st, d in per.items():
+            other = d.get("cpu", 0.0) - sum(d.get(op, 0.0) for op in ops)
+            out.append(f"| `{st}` | {d.get('cpu', 0.0):.3f} | " + " | ".join(f"{d.get(op, 0.0):.3f}" for op in ops)
+                       + f" | {max(0.0, other):.3f} |")
+        tot = {op: sum(d.get(op, 0.0) for d in per.values()) for op in ops + ["cpu"]}
+        out.append("| **all** | " + f"{tot['cpu']:.3f} | " + " | ".join(f"{tot[op]:.3f}" for op in ops)
+                   + f" | {max(0.0, tot['cpu'] - sum(tot[op] for op in ops)):.3f} |")
+        out.append("")
+    return "\n".join(out)
 
 
 def format_result(r: dict) -> str:
@@ -79,7 +103,7 @@ def format_result(r: dict) -> str:
     for st in stages:
         lines.append(f"| s/item `{st}` | " + " | ".join(
             f"{r['configs'][n]['seconds_per_stage'].get(st, 0):.3f}" for n in names) + " |")
-    lines += ["", "skip reasons: " + "; ".join(
+    lines += ["", cost_profile(r), "", "skip reasons: " + "; ".join(
         f"{n}: " + (", ".join(f"{k} {v}" for k, v in sorted(r["configs"][n]["skips"].items())) or "none")
         for n in names), ""]
     return "\n".join(lines)

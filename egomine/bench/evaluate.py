@@ -130,6 +130,8 @@ class Accuracy:
     items: list[ItemAccuracy] = field(default_factory=list)
     skips: Counter = field(default_factory=Counter)
     seconds: dict[str, float] = field(default_factory=dict)
+    # Per stage, mean CPU seconds per item: in all ("cpu") and per operation (egomine.timing).
+    cpu: dict[str, dict[str, float]] = field(default_factory=dict)
     samples: list[SampleAccuracy] = field(default_factory=list)  # one per shard sample with truth
     takes: int = 0  # interactions in the ground truth (the yield's denominator)
 
@@ -194,11 +196,13 @@ def evaluate_store(manifest: Manifest) -> Accuracy:
     order = [n for n in topological_order(run.specs, ["shard"]) if run.specs[n].scope == "item"]
     acc = Accuracy()
     secs: Counter = Counter()
+    cpu: dict[str, Counter] = {}
     for item in items:
         gt = truth.get(item.id)
         res = item_results(run, item, order)
         for name, r in res.items():
             secs[name] += r.record.seconds
+            cpu.setdefault(name, Counter()).update(r.record.profile)
             if r.status != "ok" and r.record.reason != "upstream_not_ok":
                 acc.skips[f"{name}:{r.record.reason}"] += 1
         a = ItemAccuracy(item.id, shard="shard" in res and res["shard"].ok)
@@ -231,6 +235,7 @@ def evaluate_store(manifest: Manifest) -> Accuracy:
             a.functional_iou = mask_iou(png_to_mask(seg.blob("functional")), f_true)
     n = max(1, len(acc.items))
     acc.seconds = {k: v / n for k, v in secs.items()}
+    acc.cpu = {st: {op: round(v / n, 4) for op, v in c.items()} for st, c in cpu.items()}
     acc.takes = len(truth)
     acc.samples = evaluate_shards(manifest, truth)
     return acc
