@@ -21,7 +21,7 @@ import json
 import logging
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -57,7 +57,10 @@ class ResultRecord:
     @classmethod
     def from_json(cls, data: bytes) -> ResultRecord:
         d = json.loads(data)
-        rec = cls(**d)
+        # A field this version does not know was written by a newer egomine (the key, which names
+        # the stage's version, is the same): read what is known rather than recompute.
+        known = {f.name for f in fields(cls)}
+        rec = cls(**{k: v for k, v in d.items() if k in known})
         if rec.status not in STATUSES or not isinstance(rec.outputs, dict):
             raise ValueError(f"bad record status {rec.status!r}")
         return rec

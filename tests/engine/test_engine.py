@@ -97,6 +97,16 @@ def test_corrupt_record_is_a_miss(tmp_path):
     assert toy_stages.CALLS == [("total", "it2")]
 
 
+def test_a_record_with_a_field_from_a_newer_version_is_read_not_recomputed(tmp_path):
+    m = manifest(tmp_path)
+    run(m)
+    st = Store(m.store_path)
+    path = st.record_path("total", st.latest_key("total", "it2"))
+    path.write_text(json.dumps({**json.loads(path.read_text()), "written_by_a_newer_egomine": {"x": 1}}))
+    run(m)
+    assert toy_stages.CALLS == []
+
+
 def test_failures_and_skips_are_data_and_block_downstream(tmp_path):
     m = manifest(tmp_path, {"double": {"skip_value": 1, "fail_value": 2}})
     s = run(m)
