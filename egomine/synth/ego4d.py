@@ -4,8 +4,10 @@
 50 or 60 fps) and writes under ``out``::
 
     v2/annotations/narration.json   '#C C picks a knife from the table', '#C C cuts the bread with the knife'
-    v2/annotations/fho_main.json    one narrated action per narration: critical frames from the truth,
-                                    boxes (x, y, width, height pixels) of the right hand and the tool
+    v2/annotations/fho_main.json    one narrated action per narration with truth: critical frames from
+                                    the truth, boxes (x, y, width, height pixels) of the right hand and
+                                    the tool (a narration without truth, wild's 'put down knife', is in
+                                    narration.json only, as unannotated Ego4D narrations are)
     v2/full_scale/<uid>.mp4         30 fps, the synthetic 456x256 frames
     detections/<uid>.jsonl          the synthetic HOA detections as JSON lines (egomine.io.detections)
     ground_truth/                   the truth re-timed to 30 fps, keyed by the new narration ids
@@ -90,6 +92,14 @@ def _text(n: Narration, tool: str, take: bool) -> str:
     target = next((w for w in n.all_nouns if w != tool), n.noun)
     link = "from" if tool == "cup" else "with"
     return f"#C C {_third_person(n.verb)} the {target} {link} the {tool}"
+
+
+def _plain_text(n: Narration) -> str:
+    """A narration without truth in Ego4D's voice: 'put down knife' -> '#C C puts down the knife'."""
+    verb, *rest = n.narration.split() or [n.verb]
+    if n.noun in rest:
+        rest.insert(rest.index(n.noun), "the")
+    return " ".join(["#C C", _third_person(verb), *rest])
 
 
 def _xywh(box: Box) -> dict:
@@ -192,12 +202,15 @@ def write_ego4d(epic_root: Path, out: Path, *, detections: bool = True) -> Ego4d
             j = rt.first_at(n.start_frame)
             n30 = replace(n, narration_id=ids[n.narration_id], start_sec=(j - 1) / EGO4D_FPS)
             gt_take = truth.get(n.narration_id)
-            gt = gt_take or next(g for g in truth.values() if g.tooluse_narration_id == n.narration_id)
+            gt = gt_take or next((g for g in truth.values() if g.tooluse_narration_id == n.narration_id), None)
             take = gt_take is not None
-            text = _text(n, gt.tool, take)
+            text = _text(n, gt.tool, take) if gt is not None else _plain_text(n)
+            # One entry per row, in order: the narration ids above are positions in this list.
             entries.append({"timestamp_sec": n30.start_sec, "timestamp_frame": j - 1,
                             "_unmapped_timestamp_sec": n30.start_sec, "narration_text": text,
                             "annotation_uid": uid})
+            if gt is None:
+                continue  # no truth ('put down knife', 'open fridge' of wild): a narration, no FHO action
             new = _retime_truth(gt, rt, uid, ids[gt.take_narration_id], ids.get(gt.tooluse_narration_id or ""))
             if take:
                 _write_truth(epic_root, out, gt, new, rt)
