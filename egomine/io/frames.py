@@ -398,7 +398,9 @@ def _rate(fps: float) -> Fraction:
 
 
 def write_video_mp4(path: Path, frames: Iterable[np.ndarray], fps: float, *, crf: int = 18) -> None:
-    """Encode uint8 BGR frames as an mp4 (h264 via libx264 if available, else mpeg4), yuv420p, atomically."""
+    """Encode uint8 BGR frames as an mp4 (h264 via libx264 if available, else mpeg4), yuv420p, atomically.
+
+    Deterministic: the same frames give the same bytes (one encoder thread, x264 without mbtree)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix or '.mp4'}")
@@ -416,9 +418,15 @@ def write_video_mp4(path: Path, frames: Iterable[np.ndarray], fps: float, *, crf
                         raise ValueError(f"yuv420p needs even width and height, got {w}x{h}")
                     stream = out.add_stream(codec, rate=rate)
                     stream.width, stream.height, stream.pix_fmt = w, h, "yuv420p"
+                    # One thread: x264's output depends on its thread count (auto: from the core count).
+                    stream.codec_context.thread_count = 1
                     gop = max(1, round(float(rate)))  # a keyframe per second keeps seeks cheap
                     if codec == "libx264":
-                        stream.options = {"crf": str(crf), "preset": "veryfast", "g": str(gop)}
+                        # No macroblock tree: with it (x264's default) encoding the same frames again in
+                        # one process gave other bytes, pixels up to 40 levels apart, threaded or not;
+                        # mbtree=0 (or no-asm=1) gives the same bytes every time.
+                        stream.options = {"crf": str(crf), "preset": "veryfast", "g": str(gop),
+                                          "x264-params": "mbtree=0"}
                     else:
                         stream.codec_context.gop_size, stream.bit_rate = gop, 8_000_000
                 elif img.shape[:2] != (stream.height, stream.width):
