@@ -57,6 +57,8 @@ class ResultRecord:
     @classmethod
     def from_json(cls, data: bytes) -> ResultRecord:
         d = json.loads(data)
+        if not isinstance(d, dict):
+            raise ValueError(f"a record is a JSON object, not {type(d).__name__}")
         # A field this version does not know was written by a newer egomine (the key, which names
         # the stage's version, is the same): read what is known rather than recompute.
         known = {f.name for f in fields(cls)}
