@@ -23,7 +23,7 @@ from egomine.quality.evidence import (
 from egomine.types import box_area, box_intersection
 
 NAME = "quality"
-VERSION = 7
+VERSION = 8
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -46,6 +46,12 @@ def _homography_config(pre: StageResult) -> HomographyConfig:
     parameters its key was built from (and this stage's key includes that key), so the checks
     follow a manifest's precontact overrides without reading another stage's parameters."""
     return homography_config(Params(pre.record.material["params"]))
+
+
+def _rim_band_px(seg: StageResult) -> float:
+    """The rim band the segment result split its parts with (its record keeps the parameters its
+    key was built from); 0 for a record from before the parameter existed."""
+    return float(seg.record.material["params"].get("rim_band_px", 0.0))
 
 
 def _snap_distance_rel(pre: dict, grasp: np.ndarray, box) -> float:
@@ -75,7 +81,8 @@ def run(ctx) -> Outcome:
     # The same prompts re-segmented in neighbouring frames, carried there by a fresh homography.
     offsets = [round(o * det["frame_rate"]) or -1 for o in p.neighbour_offsets_s]
     stab = mask_stability(source.read, frames, pf, box, masks, grasp, func, ctx.backend("segment"), cfg,
-                          ctx.seed, offsets=offsets, hand_clearance_px=p.hand_clearance_px)
+                          ctx.seed, offsets=offsets, hand_clearance_px=p.hand_clearance_px,
+                          rim_band_px=_rim_band_px(seg_r))
     evidence = {
         "stored_transfer_px": stored_transfer_px(H, pre["matches_contact"], pre["matches_pre"]),
         "photometric_ncc": photometric_agreement(source.read(cf), source.read(pf), H, box, hands_c + hands_p,

@@ -8,10 +8,10 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.geometry.segmentation import object_coloured
-from egomine.mining.parts import segment_parts
+from egomine.mining.parts import RIM_BAND_PX, segment_parts
 
 NAME = "segment"
-VERSION = 4
+VERSION = 5
 INPUTS = ("precontact", "correspond")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -21,6 +21,9 @@ PARAMS = {
     "drop_see_through": True,
     "colour_clusters": 3,  # k-means centres of the tool's and of the surroundings' colours
     "surround_px": 6,  # width of the ring around the tool that gives the surroundings' colours
+    # A graspable band this thin (px at 456 px wide frames) along the functional part's outline is
+    # the functional part's rim (egomine.mining.parts.rim_to_part); 0: off.
+    "rim_band_px": RIM_BAND_PX,
 }
 
 
@@ -32,7 +35,8 @@ def run(ctx) -> Outcome:
     image = ctx.dataset.frames(ctx.item.data["video_id"]).read(pre["precontact_frame"])
     # The object mask precontact found (and snapped the grasp points into) is the prior of both parts.
     prior = png_to_mask(ctx.inputs["precontact"].blob("object_mask"))
-    g, f, gm, fm = segment_parts(ctx.backend("segment"), image, grasp, func, box, prior)
+    g, f, gm, fm = segment_parts(ctx.backend("segment"), image, grasp, func, box, prior,
+                                 rim_band_px=ctx.params.rim_band_px)
     if ctx.params.drop_see_through:
         solid = object_coloured(image, gm | fm, k=ctx.params.colour_clusters, ring_px=ctx.params.surround_px)
         gm, fm = gm & solid, fm & solid

@@ -2,25 +2,38 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from egomine.backends.base import Segmenter, SegmentResult
 from egomine.geometry.masks import largest_component
 from egomine.types import Box
 
+# Width of a rim band given back to the functional part (rim_to_part), in pixels of EPIC's 456 px
+# wide frames (scaled with the frame). Bench, sample part IoU medians graspable / functional and
+# samples with a part below 0.5: wild 0.386 / 0.628 / 66 % -> 0.417 / 0.670 / 64 % (cups taken
+# by the handle: the rim went with it), easy 0.868 / 0.879 -> 0.868 / 0.883, hard 0.732 / 0.704
+# -> 0.736 / 0.701 (12 % and 36 % unchanged); 6 px: wild 0.415 / 0.664.
+RIM_BAND_PX = 8.0
+
 
 def segment_parts(seg: Segmenter, image: np.ndarray, grasp: np.ndarray, func: np.ndarray, box: Box,
-                  prior: np.ndarray | None = None) -> tuple[SegmentResult, SegmentResult, np.ndarray, np.ndarray]:
+                  prior: np.ndarray | None = None, rim_band_px: float = RIM_BAND_PX
+                  ) -> tuple[SegmentResult, SegmentResult, np.ndarray, np.ndarray]:
     """The two parts of the object in ``box``, from one embedding of ``image``: graspable with the
     grasp points positive and the functional points negative, functional the other way round, then
-    made disjoint. ``prior``: where the object is known to lie. Returns (graspable result,
-    functional result, graspable mask, functional mask); the results keep the segmenter's scores.
-    The segment stage and the quality evidence (the same prompts in neighbouring frames) both call
-    it, so the check re-segments exactly as the stage did."""
+    made disjoint, and a thin band of the graspable part along the functional part's outline given
+    to the functional part (``rim_to_part`` with ``rim_band_px``, at 456 px wide frames; 0: off).
+    ``prior``: where the object is known to lie. Returns (graspable result, functional result,
+    graspable mask, functional mask); the results keep the segmenter's scores. The segment stage
+    and the quality evidence (the same prompts in neighbouring frames) both call it, so the check
+    re-segments exactly as the stage did."""
     seg.set_image(image)
     g = seg.predict(*prompt_points(grasp, func), box=box, multimask=True, mask_prior=prior)
     f = seg.predict(*prompt_points(func, grasp), box=box, multimask=True, mask_prior=prior)
     gm, fm = disjoint(g.mask, f.mask, grasp, func)
+    if rim_band_px > 0:
+        gm, fm = rim_to_part(gm, fm, rim_band_px * image.shape[1] / 456.0, seeds_a=grasp)
     return g, f, gm, fm
 
 
@@ -43,3 +56,64 @@ def disjoint(a: np.ndarray, b: np.ndarray, seeds_a: np.ndarray, seeds_b: np.ndar
         a[ys[da > db], xs[da > db]] = False
         b[ys[da <= db], xs[da <= db]] = False
     return (largest_component(a) if a.any() else a), (largest_component(b) if b.any() else b)
+
+
+def _nearest(target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For every pixel, the column and row of the nearest ``target`` pixel and the distance to it."""
+    dist, label = cv2.distanceTransformWithLabels((~target).astype(np.uint8), cv2.DIST_L2, 5,
+                                                  labelType=cv2.DIST_LABEL_PIXEL)
+    ys, xs = np.nonzero(target)
+    col, row = np.zeros(label.max() + 1, np.int64), np.zeros(label.max() + 1, np.int64)
+    col[label[ys, xs]], row[label[ys, xs]] = xs, ys  # each target pixel carries its own label
+    return col[label], row[label], dist
+
+
+def rim_to_part(a: np.ndarray, b: np.ndarray, band_px: float, max_cos: float = -0.7,
+                seeds_a: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Give ``b`` the pixels of ``a`` that form a band along its outline: no more than ``band_px``
+    across from ``b`` to the background (outside ``a | b``), with ``b`` and the background on
+    opposite sides (the cosine of the angle between the directions to the nearest pixel of each at
+    most ``max_cos``), where ``b`` is at least ``2 * band_px`` thick (a disc of radius ``band_px``
+    within ``band_px`` of that nearest pixel). A cup's light rim, the handle's colour and joined to
+    it with no colour edge, goes to the body it rims, while the handle stays (it leaves the body
+    sideways); a part split lengthwise along a thin handle is left as it is. ``a`` keeps its
+    largest component, ``b`` takes the rest (the band and the bits of rim it cut off), so the union
+    is unchanged. Nothing changes where the band is all of ``a``, or holds most of the points
+    ``seeds_a`` (x, y) that prompted it (a cup taken by the rim: the rim is the grasp)."""
+    a, b = np.asarray(a, bool), np.asarray(b, bool)
+    obj = a | b
+    if not a.any() or not b.any() or obj.all():
+        return a, b
+    # Work on a crop around the object, with room for the band and the background beyond it.
+    ys, xs = np.nonzero(obj)
+    pad = int(np.ceil(band_px)) + 2
+    y1, y2 = max(0, ys.min() - pad), min(obj.shape[0], ys.max() + pad + 1)
+    x1, x2 = max(0, xs.min() - pad), min(obj.shape[1], xs.max() + pad + 1)
+    ca, cb, co = a[y1:y2, x1:x2], b[y1:y2, x1:x2], obj[y1:y2, x1:x2]
+    if co.all():
+        return a, b
+    bx, by, db = _nearest(cb)
+    ox, oy, do = _nearest(~co)
+    yy, xx = np.mgrid[0 : co.shape[0], 0 : co.shape[1]]
+    ub, vb, uo, vo = bx - xx, by - yy, ox - xx, oy - yy
+    cos = (ub * uo + vb * vo) / np.maximum(np.hypot(ub, vb) * np.hypot(uo, vo), 1e-9)
+    r = max(1, int(round(band_px)))
+    depth = cv2.distanceTransform(np.pad(cb, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    thick = cv2.dilate(depth, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    band = ca & (cos <= max_cos) & (db + do <= band_px) & (thick[by, bx] >= band_px)
+    if not band.any():
+        return a, b
+    a_crop = ca & ~band
+    if not a_crop.any():
+        return a, b
+    if seeds_a is not None and len(seeds_a):
+        # Most of a's seeds on the band: the band is the part held (a cup taken by the rim).
+        q = np.rint(np.asarray(seeds_a, np.float64).reshape(-1, 2)).astype(int) - [x1, y1]
+        q = q[(q[:, 0] >= 0) & (q[:, 0] < co.shape[1]) & (q[:, 1] >= 0) & (q[:, 1] < co.shape[0])]
+        if len(q) and band[q[:, 1], q[:, 0]].mean() > 0.5:
+            return a, b
+    kept = largest_component(a_crop)
+    out_a, out_b = a.copy(), b.copy()
+    out_a[y1:y2, x1:x2] = kept
+    out_b[y1:y2, x1:x2] = cb | (ca & ~kept)  # the band, and what it cut off (rim between its pixels)
+    return out_a, out_b

@@ -18,7 +18,7 @@ import numpy as np
 from egomine.geometry.homography import project_points
 from egomine.geometry.masks import dilate, mask_iou
 from egomine.mining import dets
-from egomine.mining.parts import segment_parts
+from egomine.mining.parts import RIM_BAND_PX, segment_parts
 from egomine.mining.precontact import HomographyConfig, masked_homography, projected_box
 from egomine.types import Box, FrameDetections, box_intersection
 
@@ -71,12 +71,13 @@ def points_in_masks(graspable: np.ndarray, functional: np.ndarray, grasp: np.nda
 def mask_stability(read: Callable[[int], np.ndarray], frames: dict[int, FrameDetections], frame: int,
                    box: Box, masks: tuple[np.ndarray, np.ndarray], grasp: np.ndarray, func: np.ndarray,
                    segmenter, cfg: HomographyConfig, seed: int, offsets: Sequence[int] = (-3, -6),
-                   hand_clearance_px: float = 3.0) -> dict:
+                   hand_clearance_px: float = 3.0, rim_band_px: float = RIM_BAND_PX) -> dict:
     """Per-part IoU of the stored masks with the masks re-segmented in neighbouring frames.
 
     A neighbour counts when its frame has detections, no hand box comes near the object carried
     there, and a homography from ``frame`` passes the limits. Returns the mean IoUs (nan when no
-    neighbour counted) and what happened per neighbour."""
+    neighbour counted) and what happened per neighbour. ``rim_band_px``: as the segment stage split
+    the parts (egomine.mining.parts.segment_parts)."""
     img = read(frame)
     h, w = img.shape[:2]
     hands = [hd.box for hd in frames[frame].hands] if frame in frames else []
@@ -97,7 +98,8 @@ def mask_stability(read: Callable[[int], np.ndarray], frames: dict[int, FrameDet
             tried[str(n)] = "hand_near_object"
             continue
         gp, fp = project_points(est.H, grasp), project_points(est.H, func)
-        _, _, g, f = segment_parts(segmenter, img_n, gp, fp, box_n)  # as the segment stage, without its prior
+        # As the segment stage, without its prior.
+        _, _, g, f = segment_parts(segmenter, img_n, gp, fp, box_n, rim_band_px=rim_band_px)
         back = np.linalg.inv(est.H)
         warp = [cv2.warpPerspective(m.astype(np.uint8), back, (w, h), flags=cv2.INTER_NEAREST) > 0 for m in (g, f)]
         ious_g.append(mask_iou(warp[0], masks[0]))

@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "4ae4a1da60da08541ba807370ea7b507d8c21df5d29bde1364da59e3679c7d1c"  # quality VERSION 7
+PINNED = "bb864274e435c40d10b174a5cae1ba9dcda991affd5457747fc13713e09334e7"  # segment VERSION 5, quality VERSION 8
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from egomine.backends.base import SegmentResult
-from egomine.mining.parts import disjoint, prompt_points, segment_parts
+from egomine.mining.parts import disjoint, prompt_points, rim_to_part, segment_parts
 
 
 class _Recorder:
@@ -54,7 +54,7 @@ def test_segment_parts_embeds_once_prompts_each_part_against_the_other_and_makes
     seg2.set_image(image)
     g2 = seg2.predict(*prompt_points(grasp, func), box=box, multimask=True, mask_prior=prior)
     f2 = seg2.predict(*prompt_points(func, grasp), box=box, multimask=True, mask_prior=prior)
-    gm2, fm2 = disjoint(g2.mask, f2.mask, grasp, func)
+    gm2, fm2 = rim_to_part(*disjoint(g2.mask, f2.mask, grasp, func), 8.0 * 60 / 456, seeds_a=grasp)
     assert np.array_equal(gm, gm2) and np.array_equal(fm, fm2)
 
 
@@ -63,3 +63,51 @@ def test_segment_parts_without_a_prior_passes_none():
     segment_parts(seg, np.zeros((20, 20, 3), np.uint8), np.array([[3.0, 3.0]]), np.array([[15.0, 15.0]]),
                   (0.0, 0.0, 19.0, 19.0))
     assert seg.calls[1][-1] is None and seg.calls[2][-1] is None
+
+
+def _cup(shape=(80, 100)):
+    """A cup seen from above: a body of radius 20 (interior of radius 17, a rim 3 px wide round it)
+    and a ring handle (radii 5..8) on its right, joined to the rim."""
+    ys, xs = np.mgrid[: shape[0], : shape[1]]
+    r_body = np.hypot(xs - 40, ys - 40)
+    r_handle = np.hypot(xs - 66, ys - 40)
+    interior = r_body <= 17
+    rim = (r_body > 17) & (r_body <= 20)
+    handle = (r_handle >= 5) & (r_handle <= 8) & (r_body > 20)
+    return interior, rim, handle
+
+
+def test_rim_to_part_gives_a_cups_rim_to_its_body_and_keeps_the_handle():
+    interior, rim, handle = _cup()
+    # The split took the rim with the handle: it is the handle's colour and joins it with no edge.
+    g, f = rim | handle, interior
+    g2, f2 = rim_to_part(g, f, 6.0, seeds_a=np.array([[66.0, 33.0], [73.0, 40.0], [66.0, 47.0]]))
+    assert not (g2 & f2).any() and np.array_equal(g2 | f2, g | f)
+    assert (f2 & rim).sum() >= 0.9 * rim.sum()  # the rim goes to the body (but where the handle meets it)
+    assert (g2 & handle).sum() >= 0.9 * handle.sum()  # the handle stays graspable
+    assert f2[interior].all()
+
+
+def test_rim_to_part_leaves_thin_parts_and_end_to_end_parts_alone():
+    # A 4 px bar split lengthwise (functional point on the handle): the functional half is thin.
+    bar = np.zeros((30, 80), bool)
+    bar[13:17, 5:75] = True
+    top, bottom = bar.copy(), bar.copy()
+    top[15:] = False
+    bottom[:15] = False
+    g, f = rim_to_part(top, bottom, 6.0)
+    assert np.array_equal(g, top) and np.array_equal(f, bottom)
+    # A knife: a 4 px handle butting a 16 px blade end to end leaves the blade sideways.
+    handle = np.zeros((40, 100), bool)
+    handle[18:22, 5:50] = True
+    blade = np.zeros_like(handle)
+    blade[12:28, 50:95] = True
+    g, f = rim_to_part(handle, blade, 6.0)
+    assert g.sum() >= handle.sum() - 12 and np.array_equal(g | f, handle | blade)
+    # Nothing to give, or nothing would be left of the graspable part: unchanged.
+    g, f = rim_to_part(np.zeros_like(blade), blade, 6.0)
+    assert not g.any() and np.array_equal(f, blade)
+    # A cup taken by the rim: the grasp points lie on the band, which is the grasp.
+    interior, rim, handle = _cup()
+    g, f = rim_to_part(rim | handle, interior, 6.0, seeds_a=np.array([[40.0, 21.0], [35.0, 21.5], [45.0, 21.5]]))
+    assert np.array_equal(g, rim | handle) and np.array_equal(f, interior)
