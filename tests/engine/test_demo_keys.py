@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "bb864274e435c40d10b174a5cae1ba9dcda991affd5457747fc13713e09334e7"  # segment VERSION 5, quality VERSION 8
+PINNED = "73330f8ddd75d9bd71e722e0476525ca2b6bed0307f9ba2fbdfd6c1140a287b2"  # segment VERSION 5
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:
