@@ -64,7 +64,8 @@ PARAMS = {
     "max_chain_disagreement_px": 4.0,
     "snap_erode_px": 2,
     "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
-    "plate": True,  # object mask from the scene the object leaves behind (egomine.mining.plate)
+    # Object mask seeded by the footprint the object leaves (egomine.mining.plate); off: 0.21 of 0.47 CPU-s
+    "plate": False,  # per interaction on wild, no sample median moved on easy or wild (hard: 1 of 50 worse)
     "plate_min_gap_s": 0.3,  # later views start this long after contact (seconds): the tool is lifted
     "plate_views": 2,  # later views the footprint is taken against (both must register)
     "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this

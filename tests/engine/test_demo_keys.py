@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "73330f8ddd75d9bd71e722e0476525ca2b6bed0307f9ba2fbdfd6c1140a287b2"  # segment VERSION 5
+PINNED = "33999b5ee7890dad946f2eaa7644f554f7bc2187c4877f25ebf757dd43b98da0"  # segment VERSION 5, precontact plate off
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:
