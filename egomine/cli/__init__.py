@@ -1,4 +1,4 @@
-"""The ``egomine`` command."""
+"""egomine: mine graspable and functional affordance masks of tools from egocentric video (see README.md)."""
 
 # The single entry (``egomine`` and ``python -m egomine.cli`` both call ``main``). One module per
 # group of commands, each adding its sub-commands: pipeline (run, status, synth, check, models,
