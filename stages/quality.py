@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from egomine.engine.context import Params, StageResult
+from egomine.engine.context import StageResult
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.mining import dets
@@ -45,13 +45,13 @@ def _homography_config(pre: StageResult) -> HomographyConfig:
     """The homography settings the precontact result was computed with: its record keeps the
     parameters its key was built from (and this stage's key includes that key), so the checks
     follow a manifest's precontact overrides without reading another stage's parameters."""
-    return homography_config(Params(pre.record.material["params"]))
+    return homography_config(pre.params)
 
 
 def _rim_band_px(seg: StageResult) -> float:
     """The rim band the segment result split its parts with (its record keeps the parameters its
     key was built from); 0 for a record from before the parameter existed."""
-    return float(seg.record.material["params"].get("rim_band_px", 0.0))
+    return float(seg.params.get("rim_band_px", 0.0))
 
 
 def _snap_distance_rel(pre: dict, grasp: np.ndarray, box) -> float:

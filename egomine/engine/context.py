@@ -75,6 +75,12 @@ class StageResult:
     def has_blob(self, name: str) -> bool:
         return name in self.record.outputs
 
+    @property
+    def params(self) -> Params:
+        """The parameters this result was computed with (what its key was built from): a stage
+        that must follow how its input was made reads them here, not the manifest's."""
+        return Params(self.record.material.get("params", {}))
+
 
 class RunContext:
     """Per-process state of a run: manifest, store, dataset and backends, each created once."""
