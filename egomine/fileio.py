@@ -28,6 +28,28 @@ from egomine.errors import StoreError
 TMP_PREFIX = ".tmp-"  # what a write in flight (or a killed writer's leftover) is named
 
 
+def _valid(obj: Any) -> bool:
+    """Whether ``obj`` has a canonical form (finite floats, string keys), without building paths:
+    records hold tens of thousands of numbers, and ``_check``'s messages are only needed on failure."""
+    stack = [obj]
+    while stack:
+        o = stack.pop()
+        t = type(o)
+        if t is float:
+            if not math.isfinite(o):
+                return False
+        elif t is dict:
+            for k in o:
+                if type(k) is not str:
+                    return False
+            stack.extend(o.values())
+        elif t is list or t is tuple:
+            stack.extend(o)
+        elif isinstance(o, float | dict | list | tuple):  # subclasses: the slow path decides
+            return False
+    return True
+
+
 def _check(obj: Any, path: str = "$") -> None:
     # NaN/inf have no canonical JSON form; a key built from them would not be stable.
     if isinstance(obj, float) and not math.isfinite(obj):
@@ -44,7 +66,8 @@ def _check(obj: Any, path: str = "$") -> None:
 
 def canonical_json(obj: Any) -> bytes:
     """Sorted keys, no whitespace, UTF-8: the same value always gives the same bytes."""
-    _check(obj)
+    if not _valid(obj):
+        _check(obj)  # names the offending path
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
 
 

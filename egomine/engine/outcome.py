@@ -23,9 +23,9 @@ def jsonable(value: Any) -> Any:
     if t is dict:
         return {str(k): jsonable(v) for k, v in value.items()}
     if t is list or t is tuple:
-        return [jsonable(v) for v in value]
+        return _sequence(value)
     if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
+        return _sequence(value.tolist())
     if isinstance(value, np.bool_):
         return bool(value)
     if isinstance(value, np.integer):
@@ -35,8 +35,23 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, dict):
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [jsonable(v) for v in value]
+        return _sequence(value)
     return value
+
+
+def _sequence(values: list | tuple) -> list:
+    # Boxes, points and per-frame rows are lists of plain floats and ints: those are converted
+    # here, without a call per number (a record holds tens of thousands); anything else recurses.
+    out = []
+    for v in values:
+        t = type(v)
+        if t is float:
+            out.append(round(v, 6) if math.isfinite(v) else None)
+        elif t is int or t is str or t is bool or v is None:
+            out.append(v)
+        else:
+            out.append(jsonable(v))
+    return out
 
 
 @dataclass
