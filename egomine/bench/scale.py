@@ -4,7 +4,10 @@ Measures, on synthetic data replicated to many items (the narrations of one gene
 copied under new ids, the frames hard-linked, so every copy is a real item with real work):
 
 - the no-op re-run time per 1,000 cached items (every stage a cache hit);
-- throughput with 1 worker (in-process), 2 worker processes, and Ray with 2 actors;
+- throughput with 1 worker (in-process), 2 worker processes, and Ray with 2 actors, on `wild`
+  clips (real-like footage): end to end, and apart the start-up (until the first item is back:
+  the pool or the Ray instance and its workers starting, and one item) and the steady rate from
+  the first item back to the last;
 - peak memory (RSS of the run's process) for 1x and 10x the items, to show it does not grow;
 - crash-safe resume: ``kill_and_resume`` SIGKILLs a real ``egomine run`` at seeded random moments
   (the test suite does 20 kills, the benchmark more) and checks the resumed store.
@@ -62,6 +65,14 @@ def replicate(base: Path, out: Path, copies: int, *, beyond_video: bool = False)
     return out
 
 
+def steady_rate(r: dict) -> float | None:
+    """Items per minute between the first item back and the last (None with fewer than 2 items)."""
+    first, last = r.get("first_item_s"), r.get("last_item_s")
+    if first is None or last is None or r["items"] < 2 or last <= first:
+        return None
+    return round(60 * (r["items"] - 1) / (last - first), 1)
+
+
 def _child(root: Path, store: Path, executor: str, workers: int) -> dict:
     """Run the pipeline in a child process; its wall time, peak RSS and item count."""
     cmd = [sys.executable, "-m", "egomine.bench.scale", str(root), str(store), executor, str(workers)]
@@ -83,7 +94,9 @@ def _child_main(root: str, store: str, executor: str, workers: int) -> None:
     m = bench_manifest(Path(root), "scale", {}, Path(store))
     t0 = time.perf_counter()
     s = run_pipeline(m, "shard", executor=executor, workers=workers, progress=False)
+    first, last = (None if v is None else round(v, 2) for v in (s.first_item_s, s.last_item_s))
     print(json.dumps({"items": s.items, "executed": s.executed, "run_s": round(time.perf_counter() - t0, 2),
+                      "first_item_s": first, "last_item_s": last,
                       "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}))
 
 
@@ -296,7 +309,7 @@ def _has_ray() -> bool:
     return True
 
 
-def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_copies: int = 4,
+def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_copies: int = 3,
                     noop_copies: int = 333, ray: bool = True, kills: int = 50, seed: int = 0,
                     noop_items: int = 10000) -> dict:
     """Measure no-op re-runs, throughput, memory vs items and kill/resume; returns the numbers."""
@@ -319,16 +332,19 @@ def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_cop
                          for k, r in mem.items()}
         res["memory"]["growth"] = round(mem[copies]["peak_rss_mb"] / mem[1]["peak_rss_mb"], 3)
 
-        # Throughput, fresh store for each executor.
-        root = replicate(base, out / "tp", throughput_copies)
+        # Throughput on real-like clips, a fresh store for each executor.
+        wild = out / "wild"
+        if not (wild / NARRATIONS).exists():
+            generate(wild, preset="wild", seed=seed, n_videos=2, interactions_per_video=6)
+        root = replicate(wild, out / "tp", throughput_copies)
         runs = {"local-1": ("local", 1), "process-2": ("process", 2)}
         if ray and _has_ray():
             runs["ray-2"] = ("ray", 2)
         res["throughput"] = {}
         for name, (kind, w) in runs.items():
             r = _child(root, out / f"store-tp-{name}", kind, w)
-            res["throughput"][name] = {"items": r["items"], "wall_s": r["wall_s"], "run_s": r["run_s"],
-                                       "items_per_min": round(60 * r["items"] / r["run_s"], 1)}
+            res["throughput"][name] = {**r, "items_per_min": round(60 * r["items"] / r["run_s"], 1),
+                                       "steady_items_per_min": steady_rate(r)}
 
         # No-op re-run: cheap items are computed once, then re-run with every stage a cache hit; the
         # difference between a small and a large store removes the fixed cost (imports, dataset stage).
@@ -362,7 +378,10 @@ def format_scale(res: dict) -> str:
             lines.append(f"| peak RSS, {v['items']} items, 1 process | {v['peak_rss_mb']:.0f} MB ({v['run_s']} s) |")
     lines.append(f"| peak RSS growth for {list(m)[1]} items | x{m['growth']} |")
     for k, v in res["throughput"].items():
-        lines.append(f"| throughput {k} | {v['items_per_min']} items/min ({v['items']} items, {v['run_s']} s) |")
+        steady = "" if v.get("steady_items_per_min") is None else (
+            f"; start-up {v['first_item_s']} s to the first item, then {v['steady_items_per_min']} items/min")
+        lines.append(f"| throughput {k}, `wild` | {v['items_per_min']} items/min end to end ({v['items']} items, "
+                     f"{v['run_s']} s{steady}) |")
     lines.append(f"| no-op re-run per 1,000 cached items | {n['s_per_1000_items']} s "
                  f"({n['items']} items in {n['run_s']} s, fixed cost {n['fixed_s']} s) |")
     if "real_items" in n:

@@ -68,6 +68,10 @@ class RunSummary:
     dataset_record: ResultRecord | None = None
     problems: list[str] = field(default_factory=list)
     dispatched: int = 0  # items sent to the executor (the others were all cached, checked in the parent)
+    # Seconds from the run's start to the first and the last item the executor returned (None: none
+    # dispatched): the executor's start-up and its steady rate, apart (egomine bench scale).
+    first_item_s: float | None = None
+    last_item_s: float | None = None
 
     def merge(self, item_id: str, events: Iterable[Event]) -> None:
         stages, keys, status, tokens = self.stages, self.keys, self.status, self.tokens
@@ -244,6 +248,9 @@ def run_pipeline(
             with registered_run(run.store.root) as (rank, runs):
                 order = spread(pending, rank, runs)  # concurrent runs on one store start apart
                 for item_id, events in ex.map_items(run, order, item_stages, forced, fail_fast, progress):
+                    summary.last_item_s = time.perf_counter() - t0
+                    if summary.first_item_s is None:
+                        summary.first_item_s = summary.last_item_s
                     summary.merge(item_id, events)
                     if len(events) == len(item_stages):
                         index.learn(memos[item_id], [(k, t, st, r) for _, st, r, _, k, t in events])

@@ -1,4 +1,4 @@
-"""Classical prompted segmentation: GrabCut in a box with point seeds, part splitting, hands.
+"""Classical prompted segmentation: GrabCut in a box with point seeds, and part splitting.
 
 Images are uint8 BGR ``HxWx3``; points ``(N, 2)`` pixels; returned masks are bool ``HxW`` of the frame.
 Work is done on a crop around the box, downscaled to at most ``_MAX_SIDE`` pixels, for speed.
@@ -15,7 +15,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from egomine.geometry.masks import box_mask, dilate, erode, largest_component, main_components
+from egomine.geometry.masks import dilate, erode, largest_component, main_components
 from egomine.geometry.sampling import interior, snap_into_mask
 from egomine.timing import timed
 from egomine.types import Box
@@ -262,24 +262,6 @@ def segment_in_box(
                     part_gap_px=part_gap_px)
     if refine is not None and mask.any():
         mask = refine_boundary(image, mask, **refine)
-    return mask, mask_score(image, mask)
-
-
-def _skin_prior(image: np.ndarray) -> np.ndarray:
-    # A broad YCrCb skin range (Chai & Ngan); only a prior: GrabCut may overrule it.
-    ycc = cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb)
-    cr, cb = ycc[..., 1], ycc[..., 2]
-    return (cr >= 133) & (cr <= 178) & (cb >= 77) & (cb <= 130)
-
-
-def segment_hand(image: np.ndarray, box: Box) -> tuple[np.ndarray, float]:
-    """The hand inside its box: GrabCut in the box with a skin-colour prior where skin is plausible
-    (at least 15% of the box), plain GrabCut in the box otherwise (gloves, odd light)."""
-    image = _check_image(image)
-    skin = _skin_prior(image)
-    inside = box_mask(image.shape, box)
-    use_prior = inside.any() and skin[inside].mean() >= 0.15
-    mask = _grabcut(image, box, _pts(None), _pts(None), 4, 0, prior=skin if use_prior else None)
     return mask, mask_score(image, mask)
 
 

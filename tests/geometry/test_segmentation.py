@@ -7,7 +7,6 @@ from egomine.geometry.segmentation import (
     mask_score,
     object_coloured,
     refine_boundary,
-    segment_hand,
     segment_in_box,
     split_parts,
 )
@@ -90,11 +89,15 @@ def _draw_hand(seed=0):
     return img, hand
 
 
-def test_segment_hand():
+def test_hand_in_its_box_as_the_contact_stage_segments_it():
+    from egomine.backends.segment.classical import ClassicalSegmenter
+
     img, hand = _draw_hand()
     x1, y1, x2, y2 = mask_box(hand)
-    mask, score = segment_hand(img, (x1 - 3, y1 - 3, x2 + 3, y2 + 3))
-    assert mask_iou(mask, hand) >= 0.8 and 0 < score <= 1
+    seg = ClassicalSegmenter()
+    seg.set_image(img)
+    r = seg.predict(box=(x1 - 3, y1 - 3, x2 + 3, y2 + 3), multimask=True)
+    assert mask_iou(r.mask, hand) >= 0.8 and 0 < r.score <= 1
 
 
 def test_mask_score_prefers_the_true_mask():

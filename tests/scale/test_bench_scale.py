@@ -30,11 +30,14 @@ def test_items_beyond_the_video_fail_fast_and_rerun_as_no_ops(synth_root, tmp_pa
 def test_format_scale_names_every_measurement():
     res = {"memory": {"x1": {"items": 3, "peak_rss_mb": 100.0, "run_s": 5.0},
                       "x10": {"items": 30, "peak_rss_mb": 101.0, "run_s": 50.0}, "growth": 1.01},
-           "throughput": {"local-1": {"items": 12, "run_s": 20.0, "items_per_min": 36.0}},
+           "throughput": {"local-1": {"items": 12, "run_s": 20.0, "items_per_min": 36.0},
+                          "ray-2": {"items": 12, "run_s": 20.0, "items_per_min": 36.0, "first_item_s": 4.5,
+                                    "last_item_s": 19.0, "steady_items_per_min": 45.5}},
            "noop": {"items": 999, "run_s": 3.0, "fixed_s": 1.0, "s_per_1000_items": 2.0},
            "noop_big": {"items": 10002, "run_s": 0.9, "cli_s": 1.4, "first_rerun_s": 11.6}}
     text = format_scale(res)
-    for word in ("peak RSS", "x1.01", "local-1", "36.0 items/min", "per 1,000 cached items",
+    for word in ("peak RSS", "x1.01", "local-1", "36.0 items/min", "start-up 4.5 s", "then 45.5 items/min",
+                 "per 1,000 cached items",
                  "10,002 cached items", "0.9 s in-process"):
         assert word in text
 
@@ -76,3 +79,14 @@ def test_synthetic_cached_store_is_a_noop_for_the_engine(synth_root, tmp_path):
     again = run_pipeline(m, "shard", progress=False)
     assert again.executed == 0 and again.dispatched == 0 and again.stages["shard"].cached == 30
     assert len(ShardIndex.load(run_index_path(store, m.name))) == again.stages["shard"].ok
+
+
+def test_steady_rate_is_measured_from_the_first_item_back_to_the_last(synth_root, tmp_path):
+    from egomine.bench.scale import steady_rate
+
+    s = run_pipeline(make_manifest(synth_root, tmp_path / "s"), "shard", progress=False)
+    assert s.dispatched >= 2 and 0 < s.first_item_s < s.last_item_s <= s.seconds
+    r = {"items": s.dispatched, "first_item_s": s.first_item_s, "last_item_s": s.last_item_s}
+    assert steady_rate(r) == round(60 * (s.dispatched - 1) / (s.last_item_s - s.first_item_s), 1)
+    again = run_pipeline(make_manifest(synth_root, tmp_path / "s"), "shard", progress=False)
+    assert again.dispatched == 0 and again.first_item_s is None and steady_rate({**r, "first_item_s": None}) is None
