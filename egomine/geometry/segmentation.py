@@ -87,9 +87,12 @@ def _grabcut(
     margin_px: int,
     prior: np.ndarray | None = None,
     part_gap_px: int = 0,
+    ring_tau: float = 0.0,
 ) -> np.ndarray:
     """GrabCut on a crop: outside the grown box sure background, inside probable foreground (or, with a
-    bool ``prior`` of the frame, probable fg/bg by the prior), seeds as sure fg/bg discs."""
+    bool ``prior`` of the frame, probable fg/bg by the prior), seeds as sure fg/bg discs. With
+    ``ring_tau`` > 0 and no prior, box pixels within that Lab distance of one of the surrounding
+    ring's colours start as probable background (see ``_ring_coloured``)."""
     h, w = image.shape[:2]
     out = np.zeros((h, w), bool)
     grown = (box[0] - margin_px, box[1] - margin_px, box[2] + margin_px, box[3] + margin_px)
@@ -120,6 +123,8 @@ def _grabcut(
         )
         inside = gc == cv2.GC_PR_FGD
         gc[inside & (p_small == 0)] = cv2.GC_PR_BGD
+    if ring_tau > 0 and prior is None:
+        gc[_ring_coloured(small, gc == cv2.GC_PR_FGD, ring_tau)] = cv2.GC_PR_BGD
     if not np.isin(gc, (cv2.GC_BGD, cv2.GC_PR_BGD)).any():
         # The box fills the crop (it touches the frame on all sides): GrabCut needs background samples.
         gc[[0, -1], :] = cv2.GC_PR_BGD
@@ -142,6 +147,24 @@ def _grabcut(
         fg = (fg > 0.5).astype(np.uint8) if s > 1 else fg
     out[cy1:cy2, cx1:cx2] = fg.astype(bool)
     return main_components(out, _PART_MIN_FRAC, part_gap_px) if part_gap_px > 0 else largest_component(out)
+
+
+def _ring_coloured(crop: np.ndarray, inside: np.ndarray, tau: float, k: int = 6) -> np.ndarray:
+    """Pixels of ``inside`` within Lab distance ``tau`` of one of ``k`` k-means colours of the crop
+    outside it (none where fewer than 20 pixels would be left, or the ring is too small). A board
+    or mat the tool lies on, continuing beyond a loose detector box, then starts as background
+    instead of filling GrabCut's first object colour model."""
+    out = np.zeros(inside.shape, bool)
+    lab = cv2.cvtColor(crop, cv2.COLOR_BGR2LAB).astype(np.float32)
+    ring = lab[~inside]
+    if len(ring) < 4 * k or not inside.any():
+        return out
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
+    cv2.setRNGSeed(0)  # k-means++ draws from OpenCV's RNG
+    _, _, centres = cv2.kmeans(ring[:: max(1, len(ring) // 4000)], k, None, crit, 1, cv2.KMEANS_PP_CENTERS)
+    d = np.sqrt(((lab[inside][:, None] - centres[None]) ** 2).sum(-1)).min(1)
+    out[inside] = d < tau
+    return out if (inside & ~out).sum() > 20 else np.zeros(inside.shape, bool)
 
 
 def grabcut_rect(image: np.ndarray, box: Box, iters: int = 5) -> np.ndarray:
@@ -250,6 +273,7 @@ def segment_in_box(
     prior: np.ndarray | None = None,
     part_gap_px: int = 0,
     refine: dict | None = None,
+    ring_tau: float = 0.0,
 ) -> tuple[np.ndarray, float]:
     """The object in ``box`` (grown by ``margin_px``): GrabCut with positives as sure foreground and
     negatives as sure background discs, and inside the box ``prior`` (bool, frame-sized) as probable
@@ -259,7 +283,7 @@ def segment_in_box(
     heuristic score."""
     image = _check_image(image)
     mask = _grabcut(image, box, _pts(positives), _pts(negatives), iters, margin_px, prior=prior,
-                    part_gap_px=part_gap_px)
+                    part_gap_px=part_gap_px, ring_tau=ring_tau)
     if refine is not None and mask.any():
         mask = refine_boundary(image, mask, **refine)
     return mask, mask_score(image, mask)

@@ -159,3 +159,27 @@ def test_object_coloured_drops_table_seen_between_tines():
     assert solid[tines].all() and not solid[mask & ~tines].any()
     flat = np.full_like(img, 100)
     assert object_coloured(flat, np.zeros_like(mask)).sum() == 0
+
+
+def test_ring_colours_keep_the_board_under_a_tool_out_of_a_loose_box():
+    """A thin tool on a board that continues beyond a loose detector box: with the surroundings'
+    colours as background at the start (ring_colour_tau), GrabCut keeps the tool, not the board."""
+    from egomine.backends.segment.classical import ClassicalSegmenter
+
+    rng = np.random.default_rng(0)
+    img = np.full((256, 456, 3), (150, 170, 190), np.uint8)  # worktop
+    cv2.rectangle(img, (160, 75), (320, 215), (60, 140, 60), -1)  # board, a little beyond the box
+    tool = np.zeros(img.shape[:2], np.uint8)
+    cv2.line(tool, (170, 190), (260, 100), 1, 4)
+    cv2.circle(tool, (262, 98), 9, 1, -1)
+    img[tool > 0] = (200, 60, 160)
+    img = cv2.GaussianBlur(img, (5, 5), 1.2)
+    img = np.clip(img + rng.normal(0, 4, img.shape), 0, 255).astype(np.uint8)
+    tool = tool > 0
+    box = (150.0, 80.0, 300.0, 210.0)  # loose: most of it is board
+    ious = {}
+    for tau in (0.0, 8.0):
+        seg = ClassicalSegmenter(ring_colour_tau=tau)
+        seg.set_image(img)
+        ious[tau] = mask_iou(seg.predict(box=box).mask, tool)
+    assert ious[0.0] < 0.3 and ious[8.0] >= 0.9, ious  # off (the default): the board is taken
