@@ -280,7 +280,8 @@ def segment_in_box(
     foreground, the rest probable background; its largest component (and parts of at least 15 % of
     its area within ``part_gap_px`` of it, 0: none), with the boundary re-decided
     by ``refine_boundary`` with the keywords ``refine`` (None: as GrabCut left it), and the
-    heuristic score."""
+    heuristic score. ``ring_tau``: box pixels of the surroundings' colours start as background
+    (``_grabcut``)."""
     image = _check_image(image)
     mask = _grabcut(image, box, _pts(positives), _pts(negatives), iters, margin_px, prior=prior,
                     part_gap_px=part_gap_px, ring_tau=ring_tau)

@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "33999b5ee7890dad946f2eaa7644f554f7bc2187c4877f25ebf757dd43b98da0"  # segment VERSION 5, precontact plate off
+PINNED = "8864fcf80142362441613b1fa230c26f20f64702ac243fd5f6bb98dad722139c"  # classical segmenter v11 (ring colours), quality VERSION 8
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

@@ -182,4 +182,4 @@ def test_ring_colours_keep_the_board_under_a_tool_out_of_a_loose_box():
         seg = ClassicalSegmenter(ring_colour_tau=tau)
         seg.set_image(img)
         ious[tau] = mask_iou(seg.predict(box=box).mask, tool)
-    assert ious[0.0] < 0.3 and ious[8.0] >= 0.9, ious  # off (the default): the board is taken
+    assert ious[0.0] < 0.3 and ious[8.0] >= 0.9, ious  # off: the board is taken
