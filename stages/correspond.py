@@ -1,18 +1,25 @@
 """correspond: the functional point carried from the tool-use pre-contact frame into the take
 pre-contact frame, by correspondence inside the two object boxes (the correspond backend), checked
-and moved onto the part by egomine.mining.functional."""
+and moved onto the part by egomine.mining.functional.
+
+A match without image evidence (the backend's box position, ``BOX_POSITION``) is replaced by the far
+end, as the functional stage's fallback: on a thin or blurred tool the classical backend finds a model
+for 1-3 of about 30 takes a preset, and the box position then lands off the tool where it has turned
+(bench, functional point in the part on the tool-use path: far end 16/17, 22/25, 17/19 against box
+position 14/17, 19/25, 14/19 on easy, hard, wild). The bench reports these takes apart from the matched ones."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from egomine.backends.base import BOX_POSITION
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.geometry.sampling import far_end_point, snap_into_mask
 from egomine.mining.functional import FAR_FRAC, inset_toward, too_near_grasp
 
 NAME = "correspond"
-VERSION = 7
+VERSION = 8
 INPUTS = ("functional", "precontact")
 BACKENDS = ("correspond",)
 PARAMS = {
@@ -21,6 +28,7 @@ PARAMS = {
     "min_separation_frac": 0.5,  # a match nearer the grasp points than this share of the farthest
     # object point's distance is replaced by the far-end point
     "far_frac": FAR_FRAC,  # the far end, as in the functional stage
+    "box_position": False,  # keep a match without image evidence (the box position) instead of the far end
 }
 
 
@@ -36,17 +44,23 @@ def run(ctx) -> Outcome:
                                                     tuple(pre.data["object_box"]))
         point, method, score = res.point, res.method, res.score
     grasp = np.asarray(pre.data["grasp_points"], np.float64)
-    if method != "same_frame" and len(grasp) and too_near_grasp(point, grasp, mask, ctx.params.min_separation_frac):
+    if len(grasp) and method == BOX_POSITION and not ctx.params.box_position:
+        point, method, score = _far_end(pre, grasp, ctx.params.far_frac), f"farthest_unmatched({method})", score
+    elif method != "same_frame" and len(grasp) and too_near_grasp(point, grasp, mask, ctx.params.min_separation_frac):
         # A cross-clip match near the grasp points contradicts the tool's layout: the same far-end
         # point as the functional stage's fallback (the middle of the far end) instead.
-        far_end = far_end_point(png_to_mask(pre.blob("object_solid")), grasp, ctx.params.far_frac)
-        point, method, score = far_end, f"farthest_guard({method})", min(score, 0.5)
+        point, method, score = _far_end(pre, grasp, ctx.params.far_frac), f"farthest_guard({method})", min(score, 0.5)
     # A matched point sits on the functional part's outline: moved in toward the grasp points. A
     # far-end point (take frame, or the guard's) is already inside.
     inset = np.asarray(point, np.float64)
-    if len(grasp) and method != "same_frame" and not method.startswith("farthest_guard"):
+    if len(grasp) and method != "same_frame" and not method.startswith("farthest_"):
         inset = inset_toward(inset, grasp, ctx.params.inset_frac)
     snapped, moved = snap_into_mask(inset[None], mask, ctx.params.snap_erode_px)
     dist = float(np.min(np.hypot(*(grasp - snapped[0]).T))) if len(grasp) else float("nan")
     return ok({"point": snapped[0], "raw_point": point, "method": method, "score": score, "path": fun["path"]},
               method=method, score=score, snapped=bool(moved[0]), dist_to_grasp_px=dist)
+
+
+def _far_end(pre, grasp: np.ndarray, far_frac: float):
+    """The functional stage's fallback point (the middle of the far end, on the object's own colours)."""
+    return far_end_point(png_to_mask(pre.blob("object_solid")), grasp, far_frac)

@@ -23,7 +23,7 @@ from egomine.quality.evidence import (
 from egomine.types import box_area, box_intersection
 
 NAME = "quality"
-VERSION = 8
+VERSION = 9
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {

@@ -24,7 +24,7 @@ from egomine.shards.index import run_index_path, write_indexed_shards
 from egomine.shards.sample import Sample, encode_jpeg, encode_png, make_label_map
 
 NAME = "shard"
-VERSION = 3  # 3: depth stored; narrations.use is "" (not None) when there is no use clip
+VERSION = 4  # 3: depth stored; narrations.use is "" (not None) when there is no use clip; 4: functional_method
 INPUTS = ("contact", "precontact", "functional", "correspond", "segment", "quality")
 BACKENDS = ("depth",)
 PARAMS = {
@@ -65,7 +65,8 @@ def run(ctx) -> Outcome:
         "video_id": item["video_id"], "narrations": {"take": item["take"]["narration_id"],
                                                      "use": item["use"]["narration_id"] if item["use"] else ""},
         "frames": {"contact": con["contact_frame"], "precontact": pre["precontact_frame"],
-                   "functional_source": fun["frame"], "functional_path": fun["path"]},
+                   "functional_source": fun["frame"], "functional_path": fun["path"],
+                   "functional_method": cor["method"]},  # how the point reached this frame (correspond)
         "points": {"grasp": grasp - offset, "functional": func - offset,
                    "grasp_source": grasp, "functional_source": func},
         "boxes": {"object": pre["object_box"], "contact_object": con["object_box"], "hand": con["hand_box"]},

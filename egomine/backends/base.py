@@ -57,6 +57,11 @@ class Segmenter(Protocol):
     ) -> SegmentResult: ...
 
 
+# A corresponder's answer with no image evidence behind it: the point at the same relative place in
+# the destination box (the classical backend's last resort when no model fits the matches).
+BOX_POSITION = "normalised_position"
+
+
 @dataclass
 class CorrespondResult:
     point: Point  # in destination-frame pixels

@@ -29,6 +29,8 @@ ROWS = [
     ("sample_grasp_inside_pct", "sample grasp points in graspable part (%)", "{:.1f}"),
     ("sample_part_iou_below_half_pct", "samples with a part IoU < 0.5 (%)", "{:.1f}"),
     ("sample_functional_inside_tooluse_pct", "functional point in part, tool-use path (%)", "{:.1f}"),
+    ("sample_functional_inside_use_matched_pct", "functional point in part, tool-use matched in the image (%)", "{:.1f}"),
+    ("samples_use_matched", "tool-use samples matched in the image", "{:d}"),
     ("sample_functional_inside_far_end_pct", "functional point in part, far-end path (%)", "{:.1f}"),
     ("quality_auc", "quality AUC (both part IoUs >= 0.5)", "{:.3f}"),
 ]

@@ -44,6 +44,12 @@ class SampleAccuracy:
     functional_inside: bool
     quality: float
     path: str | None  # functional point path: "tooluse" or the far-end fallback ("farthest")
+    method: str | None = None  # how correspond carried the point ("farthest_..." where it is the far end)
+
+    @property
+    def use_matched(self) -> bool:
+        """The point came from the use clip by an image match, not the far end standing in for it."""
+        return self.path == "tooluse" and not str(self.method or "").startswith("farthest")
 
     @property
     def right(self) -> bool:
@@ -99,7 +105,7 @@ def score_sample(meta: dict, label: np.ndarray, gt: InteractionTruth) -> SampleA
     row = SampleAccuracy(item=str(meta["sample_id"]), frame=frame, clean=gt.is_clean(frame),
                          in_window=truth is not None, graspable_iou=0.0, functional_iou=0.0, grasp_inside=0.0,
                          functional_inside=False, quality=float(meta.get("quality", 0.0)),
-                         path=meta["frames"].get("functional_path"))
+                         path=meta["frames"].get("functional_path"), method=meta["frames"].get("functional_method"))
     if truth is None:
         return row
     mined = uncrop(label, meta["crop_box"], truth.shape)
@@ -159,6 +165,9 @@ class Accuracy:
             "sample_functional_inside_far_end_pct": pct([r.functional_inside for r in rows
                                                          if r.path is not None and r.path != "tooluse"]),
             "samples_tooluse": sum(r.path == "tooluse" for r in rows),
+            # Of those, the points an image match carried from the use clip (the rest are the far end).
+            "sample_functional_inside_use_matched_pct": pct([r.functional_inside for r in rows if r.use_matched]),
+            "samples_use_matched": sum(r.use_matched for r in rows),
             "quality_auc": rank_auc([r.quality for r in rows], [r.right for r in rows]) if rows else nan,
         }
         return out

@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "8864fcf80142362441613b1fa230c26f20f64702ac243fd5f6bb98dad722139c"  # classical segmenter v11 (ring colours), quality VERSION 8
+PINNED = "565350cf70bfdfbe029f01474a9e754dcb43e5a647f6a245e956c47e1377a2f1"  # correspond v8 (far end for unmatched use points), shard v4, quality VERSION 9
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

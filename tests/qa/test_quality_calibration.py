@@ -76,6 +76,7 @@ CALIBRATION_VERSIONS = {
     "0ee5fc7b7f0fc792": 6,  # fitted by egomine.bench.quality_fit on the final precontact, seed 11, easy/hard/wild 6 x 4
     "e5146c379105526a": 7,  # the same set, the geometric mean of the scored factors only (quality.factors.SCORED)
     "8c916717498c8507": 8,  # the same set, mined with the classical segmenter's ring colours (ring_colour_tau 8)
+    "842a3cdd8b6acb4e": 9,  # the same set, unmatched use points at the far end (correspond v8)
 }
 
 

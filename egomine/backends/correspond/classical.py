@@ -15,7 +15,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from egomine.backends.base import CorrespondResult
+from egomine.backends.base import BOX_POSITION, CorrespondResult
 from egomine.backends.registry import register
 from egomine.geometry.features import default_method, detect_and_describe, match_features
 from egomine.geometry.homography import (
@@ -115,7 +115,7 @@ class ClassicalCorresponder:
             point, transposed = normalised_position(src_box, src_point, dst_box)
             extra["transposed"] = transposed
             return CorrespondResult(
-                point=point, score=_FALLBACK_SCORE, method="normalised_position", extra=extra
+                point=point, score=_FALLBACK_SCORE, method=BOX_POSITION, extra=extra
             )
         x, y = float(mapped[0]), float(mapped[1])
         snapped = (min(max(x, dst_box[0]), dst_box[2]), min(max(y, dst_box[1]), dst_box[3]))
