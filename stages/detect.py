@@ -11,7 +11,7 @@ from egomine.mining import dets
 from egomine.mining.critical import window_frames
 
 NAME = "detect"
-VERSION = 2
+VERSION = 3  # 3: windows stored as packed rows (egomine.mining.dets.pack_window)
 INPUTS = ()
 PARAMS = {
     "before_s": 2.0,  # seconds searched before a narration's start (pre-contact frames lie there)
@@ -41,9 +41,9 @@ def run(ctx) -> Outcome:
             return skip("window_outside_video", which=which, start_frame=clip["start_frame"],
                         num_frames=source.num_frames)
         got = dets.stored_window(det_source, frames, ctx.params.hand_min_score, ctx.params.object_min_score)
-        out[which] = got
+        out[which] = dets.pack_window(got)
         counts[f"{which}_frames"] = len(frames)
-        counts[f"{which}_frames_with_hands"] = sum(1 for v in got.values() if v["hands"])
+        counts[f"{which}_frames_with_hands"] = sum(1 for v in got.values() if v.hands)
     if counts.get("take_frames_with_hands", 0) == 0:
         return skip("no_hands_detected", **counts)
     return ok(out, **counts)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING
 
@@ -44,23 +45,66 @@ def from_json(frame: int, d: dict) -> FrameDetections:
     return FrameDetections(frame, hands, objects)
 
 
+# A stored window: its frame numbers, and its hands and objects as rows of these columns (float64,
+# rounded to 6 decimals as every stored float is), base64 in one string each. A JSON object per
+# detection cost about 45 ms per item to write and read back in five stages (bench, wild: 8 % of the
+# item); the rows cost about 2.
+HAND_COLUMNS = ("frame", "x1", "y1", "x2", "y2", "score", "state", "side", "offset_x", "offset_y")
+OBJECT_COLUMNS = ("frame", "x1", "y1", "x2", "y2", "score")
+
+
+def _rows_b64(rows: list[list[float]], width: int) -> str:
+    a = np.round(np.asarray(rows, np.float64).reshape(-1, width), 6)
+    return base64.b64encode(np.ascontiguousarray(a, "<f8").tobytes()).decode("ascii")
+
+
+def _rows(text: str, width: int) -> np.ndarray:
+    raw = base64.b64decode(text.encode("ascii"), validate=True)
+    if len(raw) % (8 * width):
+        raise ValueError(f"a stored detection window's rows are {len(raw)} bytes, not rows of {width} float64")
+    return np.frombuffer(raw, "<f8").reshape(-1, width)
+
+
+def pack_window(window: dict[int, FrameDetections]) -> dict:
+    """``window`` (frame -> detections) as the ``detect`` stage stores it (read by ``load_window``)."""
+    hands = [[f, *h.box, h.score, int(h.state), int(h.side), *h.offset] for f, d in window.items() for h in d.hands]
+    objects = [[f, *o.box, o.score] for f, d in window.items() for o in d.objects]
+    return {"frames": [int(f) for f in window], "hand_columns": list(HAND_COLUMNS),
+            "hand_rows": _rows_b64(hands, len(HAND_COLUMNS)), "object_columns": list(OBJECT_COLUMNS),
+            "object_rows": _rows_b64(objects, len(OBJECT_COLUMNS))}
+
+
+def _unpack(w: dict) -> dict[int, FrameDetections]:
+    hands: dict[int, list[HandDetection]] = {}
+    objects: dict[int, list[ObjectDetection]] = {}
+    for f, x1, y1, x2, y2, score, state, side, ox, oy in _rows(w["hand_rows"], len(HAND_COLUMNS)).tolist():
+        hands.setdefault(int(f), []).append(HandDetection((x1, y1, x2, y2), score, HandState(int(state)),
+                                                          HandSide(int(side)), (ox, oy)))
+    for f, x1, y1, x2, y2, score in _rows(w["object_rows"], len(OBJECT_COLUMNS)).tolist():
+        objects.setdefault(int(f), []).append(ObjectDetection((x1, y1, x2, y2), score))
+    return {f: FrameDetections(f, tuple(hands.get(f, ())), tuple(objects.get(f, ()))) for f in w["frames"]}
+
+
 def stored_window(source: DetectionSource, frames: Iterable[int], hand_min_score: float,
-                  object_min_score: float) -> dict[str, dict]:
+                  object_min_score: float) -> dict[int, FrameDetections]:
     """The detections of ``frames`` from ``source`` (its ``get(frame)``) with the hands and objects
-    scoring below the thresholds dropped, as the ``detect`` stage stores them (``to_json``, keyed
-    by the frame number as a string)."""
+    scoring below the thresholds dropped (``pack_window`` stores them)."""
     got = {}
     for f in frames:
         d = source.get(f)
-        hands = [h for h in d.hands if h.score >= hand_min_score]
-        objects = [o for o in d.objects if o.score >= object_min_score]
-        got[str(f)] = to_json(type(d)(f, tuple(hands), tuple(objects)))
+        hands = tuple(h for h in d.hands if h.score >= hand_min_score)
+        objects = tuple(o for o in d.objects if o.score >= object_min_score)
+        got[f] = type(d)(f, hands, objects)
     return got
 
 
 def load_window(data: dict, which: str) -> dict[int, FrameDetections]:
-    """The per-frame detections of window ``which`` ("take" or "use") written by ``detect``."""
-    return {int(f): from_json(int(f), d) for f, d in data.get(which, {}).items()}
+    """The per-frame detections of window ``which`` ("take" or "use") written by ``detect``: packed
+    rows (``pack_window``), or one JSON object per frame (``to_json``: records before detect v3)."""
+    w = data.get(which, {})
+    if "hand_rows" in w:
+        return _unpack(w)
+    return {int(f): from_json(int(f), d) for f, d in w.items()}
 
 
 def hand_of(d: FrameDetections, side: HandSide | int) -> HandDetection | None:

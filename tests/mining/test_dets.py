@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from egomine.mining import dets
 from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection
@@ -110,8 +111,22 @@ def test_a_stored_window_drops_low_scores_and_reads_back_per_frame():
             return FrameDetections(f, (_hand(TOOL, score=0.4), _hand(TOOL, score=0.6, side=HandSide.LEFT)),
                                    (ObjectDetection(TOOL, 0.5), ObjectDetection((0.0, 0.0, 5.0, 5.0), 0.3)))
 
-    got = dets.stored_window(Source(), [3, 4], hand_min_score=0.5, object_min_score=0.5)
-    assert list(got) == ["3", "4"]
-    back = dets.load_window({"take": json.loads(json.dumps(got))}, "take")
+    got = dets.stored_window(Source(), [3, 4, 5], hand_min_score=0.5, object_min_score=0.5)
+    assert list(got) == [3, 4, 5]
+    stored = json.loads(json.dumps(dets.pack_window(got)))
+    back = dets.load_window({"take": stored}, "take")
+    assert list(back) == [3, 4, 5] and back[4].frame == 4
     assert [h.score for h in back[3].hands] == [0.6] and [o.box for o in back[4].objects] == [TOOL]
-    assert back[4].frame == 4
+    assert back[5] == got[5]  # every field, side, state and offset included
+    # The per-frame JSON of records written before detect v3 reads back the same.
+    old = {str(f): dets.to_json(d) for f, d in got.items()}
+    assert dets.load_window({"take": json.loads(json.dumps(old))}, "take") == back
+
+
+def test_a_packed_window_keeps_empty_frames_and_rejects_cut_rows():
+    empty = {7: FrameDetections(7), 8: FrameDetections(8, (_hand(TOOL),), ())}
+    back = dets.load_window({"use": dets.pack_window(empty)}, "use")
+    assert list(back) == [7, 8] and back[7].hands == () and back[8].hands[0].box == TOOL
+    cut = dict(dets.pack_window(empty), hand_rows=dets.pack_window(empty)["hand_rows"][:8])
+    with pytest.raises(ValueError, match="rows"):
+        dets.load_window({"use": cut}, "use")
