@@ -94,3 +94,18 @@ def test_sample_summary_splits_by_path_and_counts_wrong_samples():
     assert s["sample_functional_inside_tooluse_pct"] == 50.0 and s["sample_functional_inside_far_end_pct"] == 50.0
     assert s["sample_graspable_iou_median"] == pytest.approx(0.75) and s["sample_grasp_inside_pct"] == 75.0
     assert s["quality_auc"] == 1.0  # right ones (a, d) score 0.9 and 0.7, wrong ones 0.5 and 0.3
+    # The default --min-quality filter on the same samples: kept / dropped by the shipped threshold.
+    from egomine.quality.calibration import DEFAULT_MIN_QUALITY as t
+    assert s["right_kept_at_default_pct"] == 50.0 * ((0.9 >= t) + (0.7 >= t))
+    assert s["wrong_dropped_at_default_pct"] == 50.0 * ((0.5 < t) + (0.3 < t))
+
+
+def test_the_tool_use_samples_matched_in_the_image_are_counted_apart():
+    def r(item, method, inside):
+        return SampleAccuracy(item, 1, True, True, 0.9, 0.9, 1.0, inside, 0.9, "tooluse", method)
+
+    acc = Accuracy(takes=3, samples=[r("a", "affine", True), r("b", "farthest_unmatched(normalised_position)", True),
+                                     r("c", "homography", False)])
+    s = acc.sample_summary()
+    assert s["samples_use_matched"] == 2 and s["sample_functional_inside_use_matched_pct"] == 50.0
+    assert s["sample_functional_inside_tooluse_pct"] == pytest.approx(200 / 3)

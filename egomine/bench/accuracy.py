@@ -33,6 +33,8 @@ ROWS = [
     ("samples_use_matched", "tool-use samples matched in the image", "{:d}"),
     ("sample_functional_inside_far_end_pct", "functional point in part, far-end path (%)", "{:.1f}"),
     ("quality_auc", "quality AUC (both part IoUs >= 0.5)", "{:.3f}"),
+    ("right_kept_at_default_pct", "right samples kept at the default --min-quality (%)", "{:.1f}"),
+    ("wrong_dropped_at_default_pct", "wrong samples dropped at the default --min-quality (%)", "{:.1f}"),
 ]
 
 

@@ -24,6 +24,7 @@ from egomine.engine.stage import topological_order
 from egomine.geometry.homography import homography_error_px
 from egomine.geometry.masks import mask_iou, png_to_mask
 from egomine.manifest import Manifest
+from egomine.quality.calibration import DEFAULT_MIN_QUALITY
 from egomine.synth.assets import FUNCTIONAL, GRASP
 from egomine.synth.truth import InteractionTruth, load_ground_truth
 
@@ -169,6 +170,9 @@ class Accuracy:
             "sample_functional_inside_use_matched_pct": pct([r.functional_inside for r in rows if r.use_matched]),
             "samples_use_matched": sum(r.use_matched for r in rows),
             "quality_auc": rank_auc([r.quality for r in rows], [r.right for r in rows]) if rows else nan,
+            # What the default --min-quality filter does to these samples (export, ShardDataset, train).
+            "right_kept_at_default_pct": pct([r.quality >= DEFAULT_MIN_QUALITY for r in rows if r.right]),
+            "wrong_dropped_at_default_pct": pct([r.quality < DEFAULT_MIN_QUALITY for r in rows if not r.right]),
         }
         return out
 

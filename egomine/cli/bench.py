@@ -101,7 +101,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                           "fit the quality score on its samples' factors and print the calibration; --write "
                           "ships it. The quality stage's VERSION must be bumped with a new calibration.")
     qf.add_argument("--presets", default="easy,hard,wild")
-    qf.add_argument("--videos", type=int, default=6)
+    qf.add_argument("--videos", type=int, default=10, help="per preset (10 x 4: about 5 minutes on 2 cores)")
     qf.add_argument("--per-video", type=int, default=4)
     qf.add_argument("--seed", type=int, default=11, help="never the benchmark's seed (1)")
     qf.add_argument("--workers", type=int, default=2)

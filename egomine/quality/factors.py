@@ -26,7 +26,7 @@ NEUTRAL = 0.75  # a check that could not be made neither rewards nor condemns
 FLOOR = 0.02  # so a single zero factor does not erase how good everything else is
 SCORED = frozenset({"graspable_mask_score", "functional_mask_score", "graspable_stability", "functional_stability",
                     "points_on_object", "prompts_in_masks", "photometric_agreement", "stored_transfer",
-                    "view_agreement", "chain_agreement"})
+                    "view_agreement", "chain_agreement", "mask_spans_box"})
 WEIGHTS = {"stored_transfer": 2.0, "photometric_agreement": 2.0, "prompts_in_masks": 2.0,
            "graspable_stability": 2.0, "functional_stability": 2.0}
 
@@ -89,6 +89,11 @@ def factors(pre: dict[str, Any], seg: dict[str, Any], cor: dict[str, Any], conta
         out["prompts_in_masks"] = _clip(_num(ev, "prompts_in_masks"))
         out["graspable_stability"] = _clip(_num(ev, "graspable_iou"))
         out["functional_stability"] = _clip(_num(ev, "functional_iou"))
+        # A tool spans its detector box (its two ends sit in opposite corners): an object mask whose own
+        # box meets the detector's at IoU 0.5 or less lost a part; jittered boxes of a right mask meet
+        # it at 0.75-0.95.
+        span = _num(ev, "object_box_span")
+        out["mask_spans_box"] = NEUTRAL if span is None else _clip((span - 0.5) / 0.5)
     return {k: round(v, 4) for k, v in out.items()}
 
 

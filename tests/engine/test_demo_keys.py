@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "0d29bdfcf841edd2f01dfdf04c3774b21bd84e70587118c9f4bf9d392db2180d"  # correspond v8 (far end for unmatched use points), shard v4, quality VERSION 9, detect v3 (packed windows)
+PINNED = "dc16f011fc2970fd884cad589592371fc0b5a2dea7ae5d85625114fcf31c8fb1"  # correspond v8 (far end for unmatched use points), shard v4, detect v3 (packed windows), quality VERSION 10 (mask spans its box)
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

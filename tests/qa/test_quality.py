@@ -97,3 +97,23 @@ def test_the_checks_use_the_homography_settings_precontact_ran_with(mined, tmp_p
     assert set(after) == set(before)
     assert after[item.id]["photometric_ncc"] != before[item.id]["photometric_ncc"]
     assert all(after[i] == before[i] for i in after if i != item.id)
+
+
+def test_an_object_mask_that_lost_its_handle_spans_less_of_its_box_and_scores_lower():
+    import stages.quality
+
+    tool = np.zeros((100, 200), bool)
+    for x in range(20, 180):  # a diagonal tool from corner to corner of its box
+        tool[int(20 + 0.375 * (x - 20)) - 2:int(20 + 0.375 * (x - 20)) + 3, x] = True
+    box = (20.0, 18.0, 179.0, 82.0)
+    headless = tool.copy()
+    headless[:, 100:] = False  # half the tool lost
+    whole, half = stages.quality._box_span(tool, box), stages.quality._box_span(headless, box)
+    assert whole > 0.9 and half < 0.5 and stages.quality._box_span(np.zeros_like(tool), box) == 0.0
+    pre, seg = {"n_inliers": 50, "chain_disagreement_px": 0.3}, {"graspable_score": 0.8, "functional_score": 0.8}
+    ev = {"stored_transfer_px": 0.5, "photometric_ncc": 0.9, "prompts_in_masks": 1.0, "graspable_iou": 0.9,
+          "functional_iou": 0.9, "snap_distance_rel": 0.05}
+    right = factors(pre, seg, {"method": "same_frame"}, {"points": 5}, {**ev, "object_box_span": whole})
+    wrong = factors(pre, seg, {"method": "same_frame"}, {"points": 5}, {**ev, "object_box_span": half})
+    assert wrong["mask_spans_box"] == 0.0 < right["mask_spans_box"]
+    assert quality(wrong) < quality(right) - 0.03
