@@ -30,7 +30,7 @@ from egomine.mining.views import gather_views, select_view, view_numbers
 from egomine.types import box_area
 
 NAME = "precontact"
-VERSION = 13
+VERSION = 14
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -63,6 +63,9 @@ PARAMS = {
     "chain_links": 2,  # the chain has at most this many links, evenly spaced (bench: 4 is no better)
     "max_chain_disagreement_px": 4.0,
     "snap_erode_px": 2,
+    # Grasp points moved to the deepest object pixel this near: the middle of a 3-5 px handle, not its
+    # blurred edge (bench, grasp points in the graspable part: hard 86.8 -> 89.6, wild 71.9 -> 74.1 %)
+    "grasp_centre_px": 2,
     "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
     # Object mask seeded by the footprint the object leaves (egomine.mining.plate); off: 0.21 of 0.47 CPU-s
     "plate": False,  # per interaction on wild, no sample median moved on easy or wild (hard: 1 of 50 worse)
@@ -131,7 +134,7 @@ def run(ctx) -> Outcome:
     # Where the fingers lie on the object at contact, seen here: the grasp (else contour points snapped in).
     snapped, moved, grasp_source, covered_px = grasp_points(
         solid, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H, grasp,
-        erode_px=p.snap_erode_px, min_frac=p.min_cover_frac)
+        erode_px=p.snap_erode_px, min_frac=p.min_cover_frac, centre_px=p.grasp_centre_px)
     data = {
         "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": H, "object_box": box_p,
         "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,

@@ -85,17 +85,56 @@ def snap_into_mask(points: np.ndarray, mask: np.ndarray, erode_px: int = 2) -> t
     return out, ~inside
 
 
+def depth(mask: np.ndarray) -> np.ndarray:
+    """Each mask pixel's distance to the background (float32, 0 outside). The frame edge is not
+    background: an object running out of view is not thinned at the border."""
+    padded = np.pad(as_mask(mask), 1, constant_values=True).astype(np.uint8)
+    padded[[0, -1], :] = padded[[1, -2], :]
+    padded[:, [0, -1]] = padded[:, [1, -2]]
+    return cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+
+
+def centre_on_part(points: np.ndarray, mask: np.ndarray, radius_px: int, anchor: Point | None = None) -> np.ndarray:
+    """Each point moved to the deepest mask pixel (farthest from the background; the nearest of
+    equals) within ``radius_px``: onto the middle of a thin handle rather than its blurred edge, and
+    away from the outline of a wide part. With ``anchor`` (the points' own centre), no farther from
+    it than the point is (plus 1 px): a point at the end of a handle moves across it, not into the
+    wide head beyond. A point with no mask pixel that near, or whose target another point already
+    took, stays where it is."""
+    p = _points(points)
+    if radius_px <= 0 or len(p) == 0 or not as_mask(mask).any():
+        return p.copy()
+    dist = depth(mask)
+    h, w = dist.shape
+    out, taken = p.copy(), set()
+    for i, (x, y) in enumerate(np.rint(p).astype(int)):
+        x0, x1, y0, y1 = max(0, x - radius_px), min(w, x + radius_px + 1), max(0, y - radius_px), min(h, y + radius_px + 1)
+        if x0 >= x1 or y0 >= y1:
+            continue
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        near = (xx - x) ** 2 + (yy - y) ** 2
+        allowed = near <= radius_px ** 2
+        if anchor is not None:
+            ax, ay = anchor
+            allowed &= np.hypot(xx - ax, yy - ay) <= np.hypot(p[i, 0] - ax, p[i, 1] - ay) + 1.0
+        score = np.where(allowed, dist[y0:y1, x0:x1], 0.0) - 1e-3 * near
+        j = np.unravel_index(int(np.argmax(score)), score.shape)
+        target = (int(xx[j]), int(yy[j]))
+        if dist[target[1], target[0]] > 0 and target not in taken:
+            out[i] = target
+            taken.add(target)
+        else:
+            taken.add((int(round(p[i, 0])), int(round(p[i, 1]))))
+    return out
+
+
 def interior(mask: np.ndarray, erode_px: int) -> np.ndarray:
     """Pixels at least ``erode_px + 1`` from the background, or on the local ridge where the mask is
     thinner than that (see ``snap_into_mask``); never empty for a non-empty mask."""
     m = as_mask(mask)
     if erode_px <= 0 or not m.any():
         return m.copy()
-    # Replicate the edge: an object running out of view is not thinned at the frame border.
-    padded = np.pad(m, 1, constant_values=True).astype(np.uint8)
-    padded[[0, -1], :] = padded[[1, -2], :]
-    padded[:, [0, -1]] = padded[:, [1, -2]]
-    dist = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    dist = depth(m)
     k = 2 * erode_px + 3
     local_max = cv2.dilate(dist, np.ones((k, k), np.uint8))
     return m & (dist >= np.minimum(float(erode_px + 1), local_max) - 1e-6)

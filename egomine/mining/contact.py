@@ -6,7 +6,13 @@ import cv2
 import numpy as np
 
 from egomine.geometry.masks import largest_contour
-from egomine.geometry.sampling import farthest_point_sampling, interior, nearest_to, snap_into_mask
+from egomine.geometry.sampling import (
+    centre_on_part,
+    farthest_point_sampling,
+    interior,
+    nearest_to,
+    snap_into_mask,
+)
 from egomine.mining.cleanview import wrist_point
 from egomine.types import Box, box_centre
 
@@ -109,13 +115,18 @@ def grasp_from_cover(solid: np.ndarray, hand_mask_contact: np.ndarray, hand_box:
 
 
 def grasp_points(solid: np.ndarray, hand_mask_contact: np.ndarray, hand_box: Box, H_contact_to_pre: np.ndarray,
-                 projected: np.ndarray, *, erode_px: int, min_frac: float) -> tuple[np.ndarray, np.ndarray, str, int]:
+                 projected: np.ndarray, *, erode_px: int, min_frac: float,
+                 centre_px: int = 0) -> tuple[np.ndarray, np.ndarray, str, int]:
     """The grasp points in the pre-contact view: from the hand's cover of the object
-    (``grasp_from_cover``), else the projected contour points snapped into the object. Returns
+    (``grasp_from_cover``), else the projected contour points snapped into the object; then each
+    moved onto the middle of the part within ``centre_px`` (``centre_on_part``; 0: not). Returns
     (points, which points moved, source, covered px)."""
     pts, source, covered = grasp_from_cover(solid, hand_mask_contact, hand_box, H_contact_to_pre, projected,
                                             erode_px=erode_px, min_frac=min_frac)
     if pts is not None:
-        return pts, np.ones(len(pts), bool), source, covered
-    snapped, moved = snap_into_mask(projected, solid, erode_px)
-    return snapped, moved, "snapped_contour", covered
+        moved = np.ones(len(pts), bool)
+    else:
+        pts, moved = snap_into_mask(projected, solid, erode_px)
+        source = "snapped_contour"
+    anchor = tuple(np.asarray(pts, np.float64).reshape(-1, 2).mean(0)) if len(pts) else None
+    return centre_on_part(pts, solid, centre_px, anchor), moved, source, covered

@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "dc16f011fc2970fd884cad589592371fc0b5a2dea7ae5d85625114fcf31c8fb1"  # correspond v8 (far end for unmatched use points), shard v4, detect v3 (packed windows), quality VERSION 10 (mask spans its box)
+PINNED = "a26c1bde139f0d892a90d3f66b987ef039214e945870e1e459b2d87bddf7c2e1"  # correspond v8 (far end for unmatched use points), shard v4, detect v3 (packed windows), quality VERSION 10 (mask spans its box), precontact v14 (grasp points centred)
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

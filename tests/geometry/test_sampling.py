@@ -111,3 +111,27 @@ def test_far_end_point_is_inside_the_far_end_not_on_its_outline():
     assert fx == 99  # the extreme is a tine tip
     with pytest.raises(ValueError):
         far_end_point(np.zeros_like(mask), grasp)
+
+
+def test_points_on_the_edge_of_a_thin_handle_move_to_its_middle_and_stay_distinct():
+    from egomine.geometry.sampling import centre_on_part
+
+    m = np.zeros((40, 80), bool)
+    m[18:23, 5:75] = True  # a 5 px handle: its middle is row 20
+    pts = np.array([[10.0, 18.0], [30.0, 22.0], [31.0, 22.0], [50.0, 20.0]])
+    out = centre_on_part(pts, m, 2)
+    assert np.all(out[:, 1] == 20)  # every point on the middle row
+    assert len({tuple(p) for p in out.tolist()}) == 4  # neighbours do not collapse onto one pixel
+    assert np.all(np.abs(out[:, 0] - pts[:, 0]) <= 2)  # along the handle they stay where they were
+    far = centre_on_part(np.array([[40.0, 5.0]]), m, 2)  # no mask pixel within 2 px: unchanged
+    assert far.tolist() == [[40.0, 5.0]]
+    assert centre_on_part(pts, m, 0).tolist() == pts.tolist()
+
+
+def test_a_point_near_the_outline_of_a_wide_part_moves_inward():
+    from egomine.geometry.sampling import centre_on_part
+
+    m = np.zeros((60, 60), bool)
+    m[10:50, 10:50] = True
+    (x, y), = centre_on_part(np.array([[10.0, 30.0]]), m, 2)
+    assert y == 30 and x == 12  # two pixels in from the left edge, the most it may move
