@@ -8,8 +8,10 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
+import numpy as np
+
 from egomine.bench.configs import CONFIGS, bench_manifest
-from egomine.bench.evaluate import evaluate_store
+from egomine.bench.evaluate import GOOD_IOU, evaluate_store
 from egomine.engine.runner import run_pipeline
 from egomine.synth import generate
 
@@ -90,6 +92,23 @@ def cost_profile(r: dict) -> str:
     return "\n".join(out)
 
 
+def tool_table(name: str, rows: list[dict]) -> str:
+    """Per tool, the samples of one configuration (``sample_rows``): how many, the share right, the
+    part medians and the grasp points in the graspable part; the tools that fail show here."""
+    by: dict[str, list[dict]] = {}
+    for row in rows:
+        by.setdefault(str(row.get("noun") or "?"), []).append(row)
+    if not by:
+        return ""
+    out = [f"Per tool, `{name}`:", "", "| tool | samples | right (%) | graspable IoU, median | functional IoU, median "
+           "| grasp points in graspable part (%) |", "|---|---|---|---|---|---|"]
+    for tool, rs in sorted(by.items()):
+        right = [min(x["graspable_iou"], x["functional_iou"]) >= GOOD_IOU for x in rs]
+        out.append(f"| {tool} | {len(rs)} | {100 * np.mean(right):.0f} | {np.median([x['graspable_iou'] for x in rs]):.2f} | "
+                   f"{np.median([x['functional_iou'] for x in rs]):.2f} | {100 * np.mean([x['grasp_inside'] for x in rs]):.0f} |")
+    return "\n".join(out + [""])
+
+
 def format_result(r: dict) -> str:
     """One preset's markdown table: a column per configuration."""
     names = list(r["configs"])
@@ -107,7 +126,8 @@ def format_result(r: dict) -> str:
     for st in stages:
         lines.append(f"| s/item `{st}` | " + " | ".join(
             f"{r['configs'][n]['seconds_per_stage'].get(st, 0):.3f}" for n in names) + " |")
-    lines += ["", cost_profile(r), "", "skip reasons: " + "; ".join(
+    lines += ["", tool_table(names[0], r["configs"][names[0]].get("sample_rows", [])), cost_profile(r), "",
+              "skip reasons: " + "; ".join(
         f"{n}: " + (", ".join(f"{k} {v}" for k, v in sorted(r["configs"][n]["skips"].items())) or "none")
         for n in names), ""]
     return "\n".join(lines)

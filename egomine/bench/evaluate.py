@@ -46,6 +46,7 @@ class SampleAccuracy:
     quality: float
     path: str | None  # functional point path: "tooluse" or the far-end fallback ("farthest")
     method: str | None = None  # how correspond carried the point ("farthest_..." where it is the far end)
+    noun: str | None = None  # the tool (the sample's noun)
 
     @property
     def use_matched(self) -> bool:
@@ -106,7 +107,8 @@ def score_sample(meta: dict, label: np.ndarray, gt: InteractionTruth) -> SampleA
     row = SampleAccuracy(item=str(meta["sample_id"]), frame=frame, clean=gt.is_clean(frame),
                          in_window=truth is not None, graspable_iou=0.0, functional_iou=0.0, grasp_inside=0.0,
                          functional_inside=False, quality=float(meta.get("quality", 0.0)),
-                         path=meta["frames"].get("functional_path"), method=meta["frames"].get("functional_method"))
+                         path=meta["frames"].get("functional_path"), method=meta["frames"].get("functional_method"),
+                         noun=meta.get("noun"))
     if truth is None:
         return row
     mined = uncrop(label, meta["crop_box"], truth.shape)
