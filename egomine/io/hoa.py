@@ -126,6 +126,24 @@ def encode_frame(
     return msg.SerializeToString()
 
 
+_STATES = {int(s): s for s in HandState}
+_SIDES = {int(s): s for s in HandSide}
+
+
+def _check_finite(kind: str, j: int, d, path: str | Path, index: int | None, video_id: str) -> None:
+    """Raise naming the detection if one of its values is not finite (else return: the sum overflowed)."""
+    b = d.bbox
+    values = [b.left, b.top, b.right, b.bottom, d.score]
+    if kind == "hand":
+        values += [d.object_offset.x, d.object_offset.y]
+    if all(math.isfinite(v) for v in values):
+        return
+    where = f"item {index} (frame {index + 1})" if index is not None else "detections"
+    video = f" of video {video_id or Path(path).stem}" if str(path) != "<bytes>" or video_id else ""
+    raise InputError(path, f"{where}{video}: {kind} {j} has a non-finite coordinate or score "
+                     f"(box {b.left}, {b.top}, {b.right}, {b.bottom}, score {d.score})")
+
+
 def decode_frame(
     data: bytes, width: int, height: int, *, path: str | Path = "<bytes>", index: int | None = None
 ) -> FrameDetections:
@@ -144,31 +162,32 @@ def decode_frame(
     def box(b) -> tuple[float, float, float, float]:
         return (b.left * width, b.top * height, b.right * width, b.bottom * height)
 
-    where = f"item {index} (frame {index + 1})" if index is not None else "detections"
-    video = f" of video {msg.video_id or Path(path).stem}" if str(path) != "<bytes>" or msg.video_id else ""
+    # One sum per detection: it is finite exactly when every value is (NaN and inf propagate; an
+    # overflow of finite values only sends it to the per-value check, which then passes).
     for kind, group in (("hand", msg.hands), ("object", msg.objects)):
         for j, d in enumerate(group):
             b = d.bbox
-            values = [b.left, b.top, b.right, b.bottom, d.score]
+            total = b.left + b.top + b.right + b.bottom + d.score
             if kind == "hand":
-                values += [d.object_offset.x, d.object_offset.y]
-            if not all(math.isfinite(v) for v in values):
-                raise InputError(path, f"{where}{video}: {kind} {j} has a non-finite coordinate or score "
-                                 f"(box {b.left}, {b.top}, {b.right}, {b.bottom}, score {d.score})")
+                total += d.object_offset.x + d.object_offset.y
+            if not math.isfinite(total):
+                _check_finite(kind, j, d, path, index, msg.video_id)
 
     try:
         hands = tuple(
             HandDetection(
                 box=box(h.bbox),
                 score=h.score,
-                state=HandState(h.state),
-                side=HandSide(h.side),
+                state=_STATES[h.state],
+                side=_SIDES[h.side],
                 offset=(h.object_offset.x * width, h.object_offset.y * height),
             )
             for h in msg.hands
         )
-    except ValueError as e:  # proto3 enums are open: an unknown state/side means a corrupt item
-        raise InputError(path, f"item {index}: {e}") from e
+    except KeyError as e:  # proto3 enums are open: an unknown state/side means a corrupt item
+        bad = next(f"{v} is not a valid {cls.__name__}" for h in msg.hands
+                   for v, cls in ((h.state, HandState), (h.side, HandSide)) if v not in {int(m) for m in cls})
+        raise InputError(path, f"item {index}: {bad}") from e
     objects = tuple(ObjectDetection(box=box(o.bbox), score=o.score) for o in msg.objects)
     frame = msg.frame_number if msg.frame_number else (index + 1 if index is not None else 0)
     return FrameDetections(frame=frame, hands=hands, objects=objects)

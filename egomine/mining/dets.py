@@ -74,12 +74,20 @@ def pack_window(window: dict[int, FrameDetections]) -> dict:
             "object_rows": _rows_b64(objects, len(OBJECT_COLUMNS))}
 
 
+_STATES = {float(s): s for s in HandState}
+_SIDES = {float(s): s for s in HandSide}
+
+
 def _unpack(w: dict) -> dict[int, FrameDetections]:
     hands: dict[int, list[HandDetection]] = {}
     objects: dict[int, list[ObjectDetection]] = {}
     for f, x1, y1, x2, y2, score, state, side, ox, oy in _rows(w["hand_rows"], len(HAND_COLUMNS)).tolist():
-        hands.setdefault(int(f), []).append(HandDetection((x1, y1, x2, y2), score, HandState(int(state)),
-                                                          HandSide(int(side)), (ox, oy)))
+        try:
+            st, sd = _STATES[state], _SIDES[side]
+        except KeyError:
+            raise ValueError(f"a stored detection window has a hand of state {state} / side {side}, "
+                             "not a HandState / HandSide") from None
+        hands.setdefault(int(f), []).append(HandDetection((x1, y1, x2, y2), score, st, sd, (ox, oy)))
     for f, x1, y1, x2, y2, score in _rows(w["object_rows"], len(OBJECT_COLUMNS)).tolist():
         objects.setdefault(int(f), []).append(ObjectDetection((x1, y1, x2, y2), score))
     return {f: FrameDetections(f, tuple(hands.get(f, ())), tuple(objects.get(f, ()))) for f in w["frames"]}

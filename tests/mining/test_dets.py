@@ -130,3 +130,14 @@ def test_a_packed_window_keeps_empty_frames_and_rejects_cut_rows():
     cut = dict(dets.pack_window(empty), hand_rows=dets.pack_window(empty)["hand_rows"][:8])
     with pytest.raises(ValueError, match="rows"):
         dets.load_window({"use": cut}, "use")
+
+
+def test_a_packed_hand_of_an_unknown_state_is_refused():
+    import base64
+
+    w = dets.pack_window({3: FrameDetections(3, (_hand(TOOL),), ())})
+    rows = np.frombuffer(base64.b64decode(w["hand_rows"]), "<f8").reshape(-1, len(dets.HAND_COLUMNS)).copy()
+    rows[0, dets.HAND_COLUMNS.index("state")] = 9
+    bad = dict(w, hand_rows=base64.b64encode(rows.tobytes()).decode())
+    with pytest.raises(ValueError, match="state 9"):
+        dets.load_window({"take": bad}, "take")
