@@ -162,8 +162,15 @@ def _ring_coloured(crop: np.ndarray, inside: np.ndarray, tau: float, k: int = 6)
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
     cv2.setRNGSeed(0)  # k-means++ draws from OpenCV's RNG
     _, _, centres = cv2.kmeans(ring[:: max(1, len(ring) // 4000)], k, None, crit, 1, cv2.KMEANS_PP_CENTERS)
-    d = np.sqrt(((lab[inside][:, None] - centres[None]) ** 2).sum(-1)).min(1)
-    out[inside] = d < tau
+    # Squared distance to the nearest centre, one centre at a time (no n x k x 3 array; the channel
+    # sum in the order numpy's last-axis sum takes, so the result is the same to the bit).
+    box_px, nearest = lab[inside], None
+    for c in centres:
+        e = box_px - c
+        d2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
+        d2 = d2 + e[:, 2] * e[:, 2]
+        nearest = d2 if nearest is None else np.minimum(nearest, d2)
+    out[inside] = np.sqrt(nearest) < tau
     return out if (inside & ~out).sum() > 20 else np.zeros(inside.shape, bool)
 
 
