@@ -2,7 +2,8 @@
 recompute from the stored results: the stored homography on its own matches and on the images,
 the prompts inside their masks, the hands' overlap with the object, and mask stability — the same
 prompts, carried by a fresh homography into neighbouring frames and segmented there, must give the
-same masks once warped back. The shard stage records it in each sample's metadata."""
+same masks once warped back; and how much of its detector box the object mask spans. The shard
+stage records it in each sample's metadata."""
 
 from __future__ import annotations
 

@@ -8,7 +8,8 @@ that does not fit its own matches or the images, masks that moved off their prom
 change when the same prompts are segmented a few frames away.
 
 Only the factors that judge the result itself are scored (``SCORED``): how well each part mask
-stands out, the recomputed checks, the clean view's agreement with another moment. The estimators'
+stands out, the recomputed checks, the clean view's agreement with another moment, how much of its
+detector box the object mask spans. The estimators'
 self-reports (inlier counts and ratios, reprojection on their own fit, box matches, mask fill, flags
 of the path taken) stay in the record for inspection: in the geometric mean they ranked samples worse
 (rank AUC for "both part IoUs >= 0.5", calibration set, seed 11, easy+hard+wild: 0.69 with them, 0.76
