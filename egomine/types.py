@@ -27,6 +27,12 @@ class HandSide(IntEnum):
     RIGHT = 1
 
 
+# Members by value, for decoders that build thousands of detections: a dict lookup instead of the
+# enum constructor (a float 3.0 finds 3 too). An unknown value raises KeyError.
+HAND_STATES: dict[int, HandState] = {int(s): s for s in HandState}
+HAND_SIDES: dict[int, HandSide] = {int(s): s for s in HandSide}
+
+
 @dataclass(frozen=True)
 class HandDetection:
     box: Box

@@ -24,7 +24,15 @@ from google.protobuf.message import DecodeError
 from egomine.errors import InputError
 from egomine.fileio import atomic_write
 from egomine.io.detections import threshold_detections
-from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection
+from egomine.types import (
+    HAND_SIDES,
+    HAND_STATES,
+    FrameDetections,
+    HandDetection,
+    HandSide,
+    HandState,
+    ObjectDetection,
+)
 
 log = logging.getLogger(__name__)
 
@@ -126,10 +134,6 @@ def encode_frame(
     return msg.SerializeToString()
 
 
-_STATES = {int(s): s for s in HandState}
-_SIDES = {int(s): s for s in HandSide}
-
-
 def _check_finite(kind: str, j: int, d, path: str | Path, index: int | None, video_id: str) -> None:
     """Raise naming the detection if one of its values is not finite (else return: the sum overflowed)."""
     b = d.bbox
@@ -178,16 +182,19 @@ def decode_frame(
             HandDetection(
                 box=box(h.bbox),
                 score=h.score,
-                state=_STATES[h.state],
-                side=_SIDES[h.side],
+                state=HAND_STATES[h.state],
+                side=HAND_SIDES[h.side],
                 offset=(h.object_offset.x * width, h.object_offset.y * height),
             )
             for h in msg.hands
         )
-    except KeyError as e:  # proto3 enums are open: an unknown state/side means a corrupt item
-        bad = next(f"{v} is not a valid {cls.__name__}" for h in msg.hands
-                   for v, cls in ((h.state, HandState), (h.side, HandSide)) if v not in {int(m) for m in cls})
-        raise InputError(path, f"item {index}: {bad}") from e
+    except KeyError:  # proto3 enums are open: an unknown state/side means a corrupt item
+        for h in msg.hands:  # the enum constructors word which value is wrong
+            try:
+                HandState(h.state), HandSide(h.side)
+            except ValueError as e:
+                raise InputError(path, f"item {index}: {e}") from e
+        raise
     objects = tuple(ObjectDetection(box=box(o.bbox), score=o.score) for o in msg.objects)
     frame = msg.frame_number if msg.frame_number else (index + 1 if index is not None else 0)
     return FrameDetections(frame=frame, hands=hands, objects=objects)

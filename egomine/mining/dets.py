@@ -10,6 +10,8 @@ import numpy as np
 
 from egomine.io.detections import hand_object
 from egomine.types import (
+    HAND_SIDES,
+    HAND_STATES,
     Box,
     FrameDetections,
     HandDetection,
@@ -74,16 +76,12 @@ def pack_window(window: dict[int, FrameDetections]) -> dict:
             "object_rows": _rows_b64(objects, len(OBJECT_COLUMNS))}
 
 
-_STATES = {float(s): s for s in HandState}
-_SIDES = {float(s): s for s in HandSide}
-
-
 def _unpack(w: dict) -> dict[int, FrameDetections]:
     hands: dict[int, list[HandDetection]] = {}
     objects: dict[int, list[ObjectDetection]] = {}
     for f, x1, y1, x2, y2, score, state, side, ox, oy in _rows(w["hand_rows"], len(HAND_COLUMNS)).tolist():
         try:
-            st, sd = _STATES[state], _SIDES[side]
+            st, sd = HAND_STATES[state], HAND_SIDES[side]
         except KeyError:
             raise ValueError(f"a stored detection window has a hand of state {state} / side {side}, "
                              "not a HandState / HandSide") from None
