@@ -23,10 +23,9 @@ from egomine.geometry.segmentation import object_coloured
 from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, hand_track
 from egomine.mining.contact import grasp_points
-from egomine.mining.critical import annotated_first, annotated_precontact
-from egomine.mining.plate import object_mask
-from egomine.mining.precontact import RegionFeatures, candidate_frames, homography_config, spread
-from egomine.mining.views import gather_views, select_view, view_numbers
+from egomine.mining.plate import object_mask, plate_config
+from egomine.mining.precontact import RegionFeatures, homography_config
+from egomine.mining.views import candidate_pools, gather_views, select_view, view_numbers
 from egomine.types import box_area
 
 NAME = "precontact"
@@ -91,21 +90,17 @@ def run(ctx) -> Outcome:
     # Pixel distances are given at EPIC's 456 px wide rgb_frames and scale with the frame.
     near = HandNearness(frames, track, source.size, p.hand_clearance_px * source.size[0] / 456.0,
                         dilate=round(p.track_dilate_s * rate), side=con["side"])
-    annotated = annotated_precontact(ctx.item.data["take"].get("critical_frames"), cf)
-    search = max([max_back] + [cf - f for f in annotated])
-    strict = candidate_frames(frames, cf, con["side"], box_c, max_back=search, near=near, max_area_ratio=p.max_area_ratio)
-    loose = candidate_frames(frames, cf, con["side"], box_c, max_back=search, max_area_ratio=p.max_area_ratio,
-                             check_hands=False)
-    if not loose:
-        return skip("object_never_visible", contact_frame=cf, frames_searched=max_back)
-    feats = RegionFeatures(source, frames, box_c, homography_config(p), track=track)
     spacing, chain_step = max(1, round(p.candidate_spacing_s * rate)), max(1, round(p.chain_step_s * rate))
     # Views clear of every hand and arm first (an annotated one before them), else near_margin_s before contact.
-    fho = [c for c in annotated_first(loose, annotated, cf, max_back) if c[0] in annotated][:1]
-    first = fho + spread([c for c in strict if c[0] not in annotated], p.max_candidates, spacing)
-    near_pool = [c for c in loose if c[0] <= cf - round(p.near_margin_s * rate)]
+    pools = candidate_pools(frames, cf, con["side"], box_c, near, ctx.item.data["take"].get("critical_frames"),
+                            max_back=max_back, max_area_ratio=p.max_area_ratio, max_candidates=p.max_candidates,
+                            spacing=spacing, near_margin=round(p.near_margin_s * rate))
+    if not pools.loose:
+        return skip("object_never_visible", contact_frame=cf, frames_searched=max_back)
+    feats = RegionFeatures(source, frames, box_c, homography_config(p), track=track)
+    annotated, first = pools.annotated, pools.first
     regs, rows, path = gather_views(
-        feats, cf, box_c, first, near_pool, annotated, seed=ctx.seed, local_scale=p.local_scale,
+        feats, cf, box_c, first, pools.near, annotated, seed=ctx.seed, local_scale=p.local_scale,
         chain_step=chain_step, min_box_iou=p.min_box_iou, views_scored=p.views_scored,
         max_candidates=p.max_candidates, spacing=spacing, separation=max(1, round(p.agreement_separation_s * rate)),
         min_agreement=p.min_agreement, sharpness_tolerance=p.sharpness_tolerance)
@@ -116,7 +111,7 @@ def run(ctx) -> Outcome:
         max_chain_disagreement_px=p.max_chain_disagreement_px)
     if chosen is None:
         reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
-        return skip(reason, candidates=len(loose), clear_candidates=len(strict), tried=len(first),
+        return skip(reason, candidates=len(pools.loose), clear_candidates=len(pools.strict), tried=len(first),
                     **{f"rejected_{k}": v for k, v in rejected.items()})
     f, box_p, H = chosen.frame, chosen.box, np.linalg.inv(chosen.H_to_contact)
     reg = next(r for r in regs if r.view is chosen)
@@ -124,10 +119,7 @@ def run(ctx) -> Outcome:
     img_p = feats.image(f)
     grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
     obj_mask, obj_score, source_name, plate_numbers = object_mask(
-        ctx.backend("segment"), feats, cf, f, box_p, box_c, img_p, H, use_plate=p.plate, union=p.plate_union,
-        region_scale=p.plate_region_scale, min_gap=round(p.plate_min_gap_s * rate), views=p.plate_views,
-        chain_step=chain_step, margin_px=p.hand_margin_px, min_diff=p.plate_min_diff,
-        min_area_ratio=p.plate_min_area_ratio, min_box_iou=p.plate_min_box_iou, seed=ctx.seed)
+        ctx.backend("segment"), feats, cf, f, box_p, box_c, img_p, H, plate_config(p, rate, chain_step), ctx.seed)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
     solid = object_coloured(img_p, obj_mask)  # not the table seen through a ring handle; the blob is kept too
@@ -145,9 +137,9 @@ def run(ctx) -> Outcome:
         "view_choice": why, "view_path": path,
     }
     numbers = view_numbers(reg, rows, views, p.min_agreement)
-    numbers.update(frames_back=cf - f, candidates=len(loose), clear_candidates=len(strict), points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
+    numbers.update(frames_back=cf - f, candidates=len(pools.loose), clear_candidates=len(pools.strict), points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
                    object_box_fill=float(obj_mask.sum()) / max(1.0, box_area(box_p)),
                    grasp_from_cover=int(grasp_source != "snapped_contour"),
-                   annotated_candidates=sum(c[0] in annotated for c in loose), annotated_precontact=int(f in annotated),
+                   annotated_candidates=sum(c[0] in annotated for c in pools.loose), annotated_precontact=int(f in annotated),
                    **{f"rejected_{k}": v for k, v in rejected.items()})
     return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(solid)}, **numbers)

@@ -9,6 +9,8 @@ two-coloured tools on busy tables.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -80,34 +82,54 @@ def footprint_views(feats: RegionFeatures, frames: dict[int, FrameDetections], c
     return views, numbers
 
 
+@dataclass(frozen=True)
+class PlateConfig:
+    """How the footprint is taken (the precontact stage's ``plate_*`` parameters, in frames)."""
+
+    use: bool  # off: the segmenter prompted with the box alone
+    union: bool  # the footprint-seeded mask united with the box-seeded one
+    region_scale: float  # features for the footprint's homography: the box scaled by this
+    min_gap: int  # later views start this many frames after contact
+    views: int  # later views the footprint is taken against
+    chain_step: int  # frames between the links of a chained homography
+    margin_px: float  # the box grown by this is where the footprint may lie
+    min_diff: float  # Lab distance below which a change is noise
+    min_area_ratio: float  # a footprint smaller than this share of the box is not the object
+    min_box_iou: float  # the footprint's box must match the object's box
+
+
+def plate_config(p, rate: float, chain_step: int) -> PlateConfig:
+    """The footprint settings of the ``precontact`` stage's parameters ``p`` at ``rate`` fps."""
+    return PlateConfig(p.plate, p.plate_union, p.plate_region_scale, round(p.plate_min_gap_s * rate), p.plate_views,
+                       chain_step, p.hand_margin_px, p.plate_min_diff, p.plate_min_area_ratio, p.plate_min_box_iou)
+
+
 def object_mask(seg, feats: RegionFeatures, cf: int, f: int, box_p: Box, box_c: Box, img_p: np.ndarray,
-                H_c_to_p: np.ndarray, *, use_plate: bool, union: bool, region_scale: float, min_gap: int,
-                views: int, chain_step: int, margin_px: float, min_diff: float, min_area_ratio: float,
-                min_box_iou: float, seed: int) -> tuple[np.ndarray, float, str, dict]:
+                H_c_to_p: np.ndarray, cfg: PlateConfig, seed: int) -> tuple[np.ndarray, float, str, dict]:
     """The object in the pre-contact frame ``f``: its footprint against later views where it has
-    gone as the segmenter's prior (united with the box-seeded mask where ``union``), else the
+    gone as the segmenter's prior (united with the box-seeded mask where ``cfg.union``), else the
     segmenter prompted with the box alone. A footprint not of a tool's size and place (an arm
     crossing the box) is dropped. Returns (mask, score, source, numbers)."""
     mask, numbers = None, {}
-    if use_plate:
+    if cfg.use:
         # The footprint's homography wants many table features: a wider region than the take's.
-        if region_scale != feats.cfg.region_scale:  # else the take's features serve (computed once)
-            cfg = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": region_scale})
-            feats = RegionFeatures(feats.source, feats.frames, box_p, cfg)
+        if cfg.region_scale != feats.cfg.region_scale:  # else the take's features serve (computed once)
+            wide = HomographyConfig(**{**feats.cfg.__dict__, "region_scale": cfg.region_scale})
+            feats = RegionFeatures(feats.source, feats.frames, box_p, wide)
         later, numbers = footprint_views(feats, feats.frames, cf, f, box_p, box_c, H_c_to_p, seed=seed,
-                                         min_gap=min_gap, k=views, chain_step=chain_step)
+                                         min_gap=cfg.min_gap, k=cfg.views, chain_step=cfg.chain_step)
         if len(later) >= 2:
-            mask, more = footprint_mask(img_p, later, box_p, margin_px=margin_px, min_diff=min_diff)
+            mask, more = footprint_mask(img_p, later, box_p, margin_px=cfg.margin_px, min_diff=cfg.min_diff)
             numbers.update(more)
             # A tool's box is tight: its footprint fills it. An arm crossing the box does not.
             footprint = mask_box(mask)
             numbers["plate_box_iou"] = box_iou(footprint, box_p) if footprint else 0.0
-            if not (min_area_ratio <= more["plate_area_ratio"] <= 1.0 and numbers["plate_box_iou"] >= min_box_iou):
+            if not (cfg.min_area_ratio <= more["plate_area_ratio"] <= 1.0 and numbers["plate_box_iou"] >= cfg.min_box_iou):
                 numbers["plate_rejected_area"] = 1
                 mask = None
     seg.set_image(img_p)
     obj = seg.predict(box=box_p, multimask=True, mask_prior=mask)
-    if mask is not None and union:
+    if mask is not None and cfg.union:
         plain = seg.predict(box=box_p, multimask=True)
         return obj.mask | plain.mask, max(obj.score, plain.score), "plate+segmenter", numbers
     return obj.mask, obj.score, "plate" if mask is not None else "segmenter", numbers

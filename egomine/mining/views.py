@@ -15,17 +15,47 @@ from dataclasses import dataclass
 import numpy as np
 
 from egomine.geometry.homography import check_homography
-from egomine.mining.cleanview import ViewCandidate, choose_view, score_views
+from egomine.mining.cleanview import HandNearness, ViewCandidate, choose_view, score_views
+from egomine.mining.critical import annotated_first, annotated_precontact
 from egomine.mining.precontact import (
     STARVED,
     RegionFeatures,
     box_match_iou,
+    candidate_frames,
     chain_disagreement_px,
     chain_frames,
     projected_box,
     spread,
 )
-from egomine.types import Box
+from egomine.types import Box, FrameDetections
+
+
+@dataclass
+class CandidatePools:
+    """The frames a pre-contact view may come from, each (frame, object box), nearest contact first."""
+
+    loose: list[tuple[int, Box]]  # the active hand not in contact there (pixels decide the rest)
+    strict: list[tuple[int, Box]]  # also clear of every tracked hand and its arm
+    first: list[tuple[int, Box]]  # registered first: an annotated frame, then strict ones spread in time
+    near: list[tuple[int, Box]]  # the fallback: loose frames far enough before contact, whatever the boxes say
+    annotated: list[int]  # annotated pre-contact frames (Ego4D FHO), nearest first
+
+
+def candidate_pools(frames: dict[int, FrameDetections], cf: int, side: int, box_c: Box, near: HandNearness,
+                    critical: dict[str, int] | None, *, max_back: int, max_area_ratio: float,
+                    max_candidates: int, spacing: int, near_margin: int) -> CandidatePools:
+    """The candidate frames before the contact frame ``cf``: up to ``max_back`` frames back (further
+    where an annotated pre-contact frame lies), clear of hands by ``near`` for the strict pool;
+    ``max_candidates`` strict ones at least ``spacing`` apart are tried first, the loose ones at
+    least ``near_margin`` frames before contact are the fallback."""
+    annotated = annotated_precontact(critical, cf)
+    search = max([max_back] + [cf - f for f in annotated])
+    strict = candidate_frames(frames, cf, side, box_c, max_back=search, near=near, max_area_ratio=max_area_ratio)
+    loose = candidate_frames(frames, cf, side, box_c, max_back=search, max_area_ratio=max_area_ratio,
+                             check_hands=False)
+    fho = [c for c in annotated_first(loose, annotated, cf, max_back) if c[0] in annotated][:1]
+    first = fho + spread([c for c in strict if c[0] not in annotated], max_candidates, spacing)
+    return CandidatePools(loose, strict, first, [c for c in loose if c[0] <= cf - near_margin], annotated)
 
 
 @dataclass

@@ -8,7 +8,7 @@ import numpy as np
 
 from egomine.geometry.homography import HomographyLimits, homography_error_px
 from egomine.mining.contact import grasp_points
-from egomine.mining.plate import footprint_views, object_mask
+from egomine.mining.plate import PlateConfig, footprint_views, object_mask, plate_config
 from egomine.mining.precontact import HomographyConfig, RegionFeatures
 from egomine.mining.views import gather_views, register_views, select_view, view_numbers
 from egomine.types import FrameDetections, ObjectDetection
@@ -159,13 +159,46 @@ def test_the_object_mask_is_seeded_by_the_footprint_the_tool_leaves():
     feats = _feats(_TakenSource())
     img = feats.image(90)
     kw = dict(union=True, region_scale=6.0, min_gap=10, views=2, chain_step=6, margin_px=6.0, min_diff=18.0,
-              min_area_ratio=0.08, min_box_iou=0.5, seed=0)
+              min_area_ratio=0.08, min_box_iou=0.5)
     truth = box_mask(img.shape[:2], (205.0, 112.5, 265.0, 132.5))  # the tool, seen in frame 90
     box_p = (201.0, 108.5, 269.0, 136.5)  # its box there, with a detector's slack
     mask, _, source, numbers = object_mask(ClassicalSegmenter(), feats, 100, 90, box_p, TOOL, img, _shift(90),
-                                           use_plate=True, **kw)
+                                           PlateConfig(use=True, **kw), 0)
     assert source == "plate+segmenter" and numbers["plate_views"] == 2
     assert mask_iou(mask, truth) > 0.6
     _, _, plain, numbers = object_mask(ClassicalSegmenter(), feats, 100, 90, box_p, TOOL, img, _shift(90),
-                                       use_plate=False, **kw)
+                                       PlateConfig(use=False, **kw), 0)
     assert plain == "segmenter" and numbers == {}
+
+
+def test_the_plate_settings_come_from_the_stage_parameters_in_frames():
+    import stages.precontact
+    from egomine.engine.context import Params
+
+    cfg = plate_config(Params(stages.precontact.PARAMS), 50.0, chain_step=5)
+    p = stages.precontact.PARAMS
+    assert cfg.use is p["plate"] and cfg.union is p["plate_union"] and cfg.chain_step == 5
+    assert cfg.min_gap == round(p["plate_min_gap_s"] * 50) and cfg.views == p["plate_views"]
+    assert cfg.margin_px == p["hand_margin_px"] and cfg.min_box_iou == p["plate_min_box_iou"]
+
+
+def test_candidate_pools_try_the_annotated_frame_first_and_keep_the_near_ones_for_the_fallback():
+    from egomine.mining.cleanview import HandNearness
+    from egomine.mining.views import candidate_pools
+    from egomine.types import HandDetection, HandSide, HandState
+
+    def hand(box, state=HandState.NO_CONTACT):
+        return HandDetection(box, 0.9, state, HandSide.RIGHT, (0.0, 0.0))
+
+    tool = ObjectDetection(TOOL, 0.9)
+    beside = (TOOL[2] + 2.0, TOOL[1], TOOL[2] + 30.0, TOOL[3])  # a hand waiting beside the tool
+    frames = {f: FrameDetections(f, (hand(beside),) if f >= 90 else (), (tool,)) for f in range(60, 100)}
+    frames[100] = FrameDetections(100, (hand(TOOL, HandState.PORTABLE_OBJECT),), (tool,))
+    near = HandNearness(frames, {}, SIZE, 3.0, dilate=0, side=HandSide.RIGHT)
+    pools = candidate_pools(frames, 100, HandSide.RIGHT, TOOL, near, {"pre_frame": 95}, max_back=30,
+                            max_area_ratio=1.6, max_candidates=3, spacing=4, near_margin=5)
+    assert pools.annotated == [95]
+    assert [f for f, _ in pools.loose] == list(range(99, 69, -1))  # the contact state only
+    assert all(f < 90 for f, _ in pools.strict) and pools.strict[0][0] == 89  # no hand box near the tool
+    assert [f for f, _ in pools.first] == [95, 89, 85, 81]  # the annotated frame, then strict ones spread
+    assert max(f for f, _ in pools.near) == 95  # at least 5 frames before contact
