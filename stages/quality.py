@@ -11,7 +11,7 @@ import numpy as np
 
 from egomine.engine.context import StageResult
 from egomine.engine.outcome import Outcome, ok
-from egomine.geometry.masks import mask_box, png_to_mask
+from egomine.geometry.masks import mask_box_iou, png_to_mask
 from egomine.mining import dets
 from egomine.mining.precontact import HomographyConfig, homography_config
 from egomine.quality import factors, quality
@@ -21,7 +21,7 @@ from egomine.quality.evidence import (
     points_in_masks,
     stored_transfer_px,
 )
-from egomine.types import box_area, box_intersection, box_iou
+from egomine.types import box_area, box_intersection
 
 NAME = "quality"
 VERSION = 10
@@ -65,13 +65,6 @@ def _snap_distance_rel(pre: dict, grasp: np.ndarray, box) -> float:
     return float(np.median(moved)) / max(diag, 1e-6) if len(moved) else 0.0
 
 
-def _box_span(mask: np.ndarray, box) -> float:
-    """IoU of the object mask's own bounding box with the detector's box: a tool spans its box, so a
-    mask that lost the handle (or the head) covers only part of it (0 for an empty mask)."""
-    own = mask_box(mask)
-    return box_iou(own, box) if own else 0.0
-
-
 def run(ctx) -> Outcome:
     p = ctx.params
     det, con, pre_r = ctx.inputs["detect"].data, ctx.inputs["contact"], ctx.inputs["precontact"]
@@ -100,7 +93,8 @@ def run(ctx) -> Outcome:
         "snap_distance_rel": _snap_distance_rel(pre, grasp, box),
         "graspable_iou": stab["graspable_iou"], "functional_iou": stab["functional_iou"],
         "neighbours_used": stab["neighbours_used"],
-        "object_box_span": _box_span(png_to_mask(pre_r.blob("object_mask")), box),
+        # A tool spans its box: a mask that lost the handle (or the head) covers only part of it.
+        "object_box_span": mask_box_iou(png_to_mask(pre_r.blob("object_mask")), box),
     }
     f = factors(pre_r.record.numbers, seg_r.record.numbers, cor, con.record.numbers, evidence)
     q = quality(f)

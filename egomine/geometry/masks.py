@@ -12,7 +12,7 @@ import math
 import cv2
 import numpy as np
 
-from egomine.types import Box, Point
+from egomine.types import Box, Point, box_iou
 
 
 def as_mask(mask: np.ndarray, name: str = "mask") -> np.ndarray:
@@ -82,6 +82,13 @@ def mask_box(mask: np.ndarray) -> Box | None:
     if len(xs) == 0:
         return None
     return (float(xs.min()) - 0.5, float(ys.min()) - 0.5, float(xs.max()) + 0.5, float(ys.max()) + 0.5)
+
+
+def mask_box_iou(mask: np.ndarray, box: Box) -> float:
+    """IoU of the mask's own tight box with ``box`` (0 for an empty mask): how much of a detector's
+    box the mask spans, and where."""
+    own = mask_box(mask)
+    return box_iou(own, box) if own else 0.0
 
 
 def box_mask(shape: tuple[int, ...], box: Box) -> np.ndarray:

@@ -15,10 +15,10 @@ import cv2
 import numpy as np
 
 from egomine.geometry.homography import check_homography
-from egomine.geometry.masks import box_mask, fill_holes, main_components, mask_box
+from egomine.geometry.masks import box_mask, fill_holes, main_components, mask_box_iou
 from egomine.mining import dets
 from egomine.mining.precontact import STARVED, HomographyConfig, RegionFeatures
-from egomine.types import Box, FrameDetections, box_area, box_iou
+from egomine.types import Box, FrameDetections, box_area
 
 
 def later_frames(frames: dict[int, FrameDetections], contact_frame: int, min_gap: int, k: int) -> list[int]:
@@ -122,8 +122,7 @@ def object_mask(seg, feats: RegionFeatures, cf: int, f: int, box_p: Box, box_c: 
             mask, more = footprint_mask(img_p, later, box_p, margin_px=cfg.margin_px, min_diff=cfg.min_diff)
             numbers.update(more)
             # A tool's box is tight: its footprint fills it. An arm crossing the box does not.
-            footprint = mask_box(mask)
-            numbers["plate_box_iou"] = box_iou(footprint, box_p) if footprint else 0.0
+            numbers["plate_box_iou"] = mask_box_iou(mask, box_p)
             if not (cfg.min_area_ratio <= more["plate_area_ratio"] <= 1.0 and numbers["plate_box_iou"] >= cfg.min_box_iou):
                 numbers["plate_rejected_area"] = 1
                 mask = None

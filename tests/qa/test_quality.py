@@ -100,7 +100,7 @@ def test_the_checks_use_the_homography_settings_precontact_ran_with(mined, tmp_p
 
 
 def test_an_object_mask_that_lost_its_handle_spans_less_of_its_box_and_scores_lower():
-    import stages.quality
+    from egomine.geometry.masks import mask_box_iou
 
     tool = np.zeros((100, 200), bool)
     for x in range(20, 180):  # a diagonal tool from corner to corner of its box
@@ -108,8 +108,8 @@ def test_an_object_mask_that_lost_its_handle_spans_less_of_its_box_and_scores_lo
     box = (20.0, 18.0, 179.0, 82.0)
     headless = tool.copy()
     headless[:, 100:] = False  # half the tool lost
-    whole, half = stages.quality._box_span(tool, box), stages.quality._box_span(headless, box)
-    assert whole > 0.9 and half < 0.5 and stages.quality._box_span(np.zeros_like(tool), box) == 0.0
+    whole, half = mask_box_iou(tool, box), mask_box_iou(headless, box)
+    assert whole > 0.9 and half < 0.5 and mask_box_iou(np.zeros_like(tool), box) == 0.0
     pre, seg = {"n_inliers": 50, "chain_disagreement_px": 0.3}, {"graspable_score": 0.8, "functional_score": 0.8}
     ev = {"stored_transfer_px": 0.5, "photometric_ncc": 0.9, "prompts_in_masks": 1.0, "graspable_iou": 0.9,
           "functional_iou": 0.9, "snap_distance_rel": 0.05}
