@@ -162,16 +162,21 @@ def _ring_coloured(crop: np.ndarray, inside: np.ndarray, tau: float, k: int = 6)
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
     cv2.setRNGSeed(0)  # k-means++ draws from OpenCV's RNG
     _, _, centres = cv2.kmeans(ring[:: max(1, len(ring) // 4000)], k, None, crit, 1, cv2.KMEANS_PP_CENTERS)
-    # Squared distance to the nearest centre, one centre at a time (no n x k x 3 array; the channel
-    # sum in the order numpy's last-axis sum takes, so the result is the same to the bit).
-    box_px, nearest = lab[inside], None
+    out[inside] = _nearest_centre(lab[inside], centres) < tau
+    return out if (inside & ~out).sum() > 20 else np.zeros(inside.shape, bool)
+
+
+def _nearest_centre(px: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Each colour's (``px``: n x 3) Lab distance to the nearest of ``centres``, one centre at a time
+    (no n x k x 3 array; the channel sum in the order numpy's last-axis sum takes, so the result is
+    the same to the bit as the broadcast form)."""
+    nearest = None
     for c in centres:
-        e = box_px - c
+        e = px - c
         d2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
         d2 = d2 + e[:, 2] * e[:, 2]
         nearest = d2 if nearest is None else np.minimum(nearest, d2)
-    out[inside] = np.sqrt(nearest) < tau
-    return out if (inside & ~out).sum() > 20 else np.zeros(inside.shape, bool)
+    return np.sqrt(nearest)
 
 
 def grabcut_rect(image: np.ndarray, box: Box, iters: int = 5) -> np.ndarray:
@@ -263,8 +268,7 @@ def object_coloured(image: np.ndarray, mask: np.ndarray, k: int = 4, ring_px: in
     cv2.setRNGSeed(0)  # k-means++ draws from OpenCV's RNG
     _, _, cf = cv2.kmeans(fg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
     _, _, cb = cv2.kmeans(bg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
-    d_fg = np.sqrt(((fg[:, None] - cf[None]) ** 2).sum(-1)).min(1)
-    d_bg = np.sqrt(((fg[:, None] - cb[None]) ** 2).sum(-1)).min(1)
+    d_fg, d_bg = _nearest_centre(fg, cf), _nearest_centre(fg, cb)
     out = np.zeros_like(m)
     out[m] = d_fg < d_bg
     return out if out.any() else m.copy()
