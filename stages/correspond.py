@@ -16,7 +16,7 @@ from egomine.backends.base import BOX_POSITION
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import png_to_mask
 from egomine.geometry.sampling import far_end_point, snap_into_mask
-from egomine.mining.functional import FAR_FRAC, inset_toward, too_near_grasp
+from egomine.mining.functional import FAR_FRAC, far_end_method, inset_toward, is_far_end, too_near_grasp
 
 NAME = "correspond"
 VERSION = 8
@@ -45,15 +45,15 @@ def run(ctx) -> Outcome:
         point, method, score = res.point, res.method, res.score
     grasp = np.asarray(pre.data["grasp_points"], np.float64)
     if len(grasp) and method == BOX_POSITION and not ctx.params.box_position:
-        point, method, score = _far_end(pre, grasp, ctx.params.far_frac), f"farthest_unmatched({method})", score
+        point, method, score = _far_end(pre, grasp, ctx.params.far_frac), far_end_method("unmatched", method), score
     elif method != "same_frame" and len(grasp) and too_near_grasp(point, grasp, mask, ctx.params.min_separation_frac):
         # A cross-clip match near the grasp points contradicts the tool's layout: the same far-end
         # point as the functional stage's fallback (the middle of the far end) instead.
-        point, method, score = _far_end(pre, grasp, ctx.params.far_frac), f"farthest_guard({method})", min(score, 0.5)
+        point, method, score = _far_end(pre, grasp, ctx.params.far_frac), far_end_method("guard", method), min(score, 0.5)
     # A matched point sits on the functional part's outline: moved in toward the grasp points. A
     # far-end point (take frame, or the guard's) is already inside.
     inset = np.asarray(point, np.float64)
-    if len(grasp) and method != "same_frame" and not method.startswith("farthest_"):
+    if len(grasp) and method != "same_frame" and not is_far_end(method):
         inset = inset_toward(inset, grasp, ctx.params.inset_frac)
     snapped, moved = snap_into_mask(inset[None], mask, ctx.params.snap_erode_px)
     dist = float(np.min(np.hypot(*(grasp - snapped[0]).T))) if len(grasp) else float("nan")

@@ -24,7 +24,8 @@ def test_the_tool_table_counts_right_samples_per_tool():
     from egomine.bench.accuracy import tool_table
 
     def row(noun, g, f, inside):
-        return {"noun": noun, "graspable_iou": g, "functional_iou": f, "grasp_inside": inside}
+        return {"noun": noun, "graspable_iou": g, "functional_iou": f, "grasp_inside": inside,
+                "right": min(g, f) >= 0.5}
 
     text = tool_table("default", [row("fork", 0.9, 0.2, 1.0), row("fork", 0.8, 0.7, 0.5), row("cup", 0.6, 0.9, 1.0)])
     rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]

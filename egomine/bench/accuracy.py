@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from egomine.bench.configs import CONFIGS, bench_manifest
-from egomine.bench.evaluate import GOOD_IOU, evaluate_store
+from egomine.bench.evaluate import evaluate_store
 from egomine.engine.runner import run_pipeline
 from egomine.synth import generate
 
@@ -64,7 +64,7 @@ def bench_preset(out: Path, preset: str, videos: int, per_video: int, workers: i
         s["seconds_per_stage"] = {k: round(v, 3) for k, v in acc.seconds.items()}
         s["cpu_per_stage"] = acc.cpu
         s["skips"] = dict(acc.skips)
-        s["sample_rows"] = [asdict(r) for r in acc.samples]
+        s["sample_rows"] = [{**asdict(r), "right": r.right} for r in acc.samples]
         result["configs"][name] = s
     return result
 
@@ -103,8 +103,7 @@ def tool_table(name: str, rows: list[dict]) -> str:
     out = [f"Per tool, `{name}`:", "", "| tool | samples | right (%) | graspable IoU, median | functional IoU, median "
            "| grasp points in graspable part (%) |", "|---|---|---|---|---|---|"]
     for tool, rs in sorted(by.items()):
-        right = [min(x["graspable_iou"], x["functional_iou"]) >= GOOD_IOU for x in rs]
-        out.append(f"| {tool} | {len(rs)} | {100 * np.mean(right):.0f} | {np.median([x['graspable_iou'] for x in rs]):.2f} | "
+        out.append(f"| {tool} | {len(rs)} | {100 * np.mean([x['right'] for x in rs]):.0f} | {np.median([x['graspable_iou'] for x in rs]):.2f} | "
                    f"{np.median([x['functional_iou'] for x in rs]):.2f} | {100 * np.mean([x['grasp_inside'] for x in rs]):.0f} |")
     return "\n".join(out + [""])
 

@@ -24,6 +24,7 @@ from egomine.engine.stage import topological_order
 from egomine.geometry.homography import homography_error_px
 from egomine.geometry.masks import mask_iou, png_to_mask
 from egomine.manifest import Manifest
+from egomine.mining.functional import is_far_end
 from egomine.quality.calibration import DEFAULT_MIN_QUALITY
 from egomine.synth.assets import FUNCTIONAL, GRASP
 from egomine.synth.truth import InteractionTruth, load_ground_truth
@@ -51,7 +52,7 @@ class SampleAccuracy:
     @property
     def use_matched(self) -> bool:
         """The point came from the use clip by an image match, not the far end standing in for it."""
-        return self.path == "tooluse" and not str(self.method or "").startswith("farthest")
+        return self.path == "tooluse" and not is_far_end(self.method)
 
     @property
     def right(self) -> bool:

@@ -14,6 +14,18 @@ import numpy as np
 
 from egomine.geometry.sampling import farthest_mask_point
 
+
+def far_end_method(why: str, method: str) -> str:
+    """The correspond method of a point the far end stands in for (``why``: "unmatched" or "guard"),
+    naming what the corresponder answered (``method``)."""
+    return f"farthest_{why}({method})"
+
+
+def is_far_end(method: str | None) -> bool:
+    """Whether a correspond method names a point the far end stood in for (``far_end_method``)."""
+    return str(method or "").startswith("farthest_")
+
+
 # The far end: object pixels beyond this share of the farthest distance from the grasp points
 # (egomine.geometry.sampling.far_end_point), the same in the functional and correspond stages.
 FAR_FRAC = 0.3
