@@ -2,6 +2,10 @@
 pre-contact frame, by correspondence inside the two object boxes (the correspond backend), checked
 and moved onto the part by egomine.mining.functional.
 
+The point in the use view (the tool's point nearest its target, on both segmented, seed C.2) is taken
+only when the correspondence has image evidence to carry it (egomine.mining.tooluse.use_point); its
+masks are stored here for the QA recording.
+
 A match without image evidence (the backend's box position, ``BOX_POSITION``) is replaced by the far
 end, as the functional stage's fallback: on a thin or blurred tool the classical backend finds a model
 for 1-3 of about 30 takes a preset, and the box position then lands off the tool where it has turned
@@ -13,15 +17,16 @@ from __future__ import annotations
 import numpy as np
 
 from egomine.backends.base import BOX_POSITION
-from egomine.engine.outcome import Outcome, ok
-from egomine.geometry.masks import png_to_mask
+from egomine.engine.outcome import Outcome, ok, skip
+from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.geometry.sampling import far_end_point, snap_into_mask
 from egomine.mining.functional import FAR_FRAC, far_end_method, inset_toward, is_far_end, too_near_grasp
+from egomine.mining.tooluse import use_point
 
 NAME = "correspond"
-VERSION = 8
+VERSION = 9
 INPUTS = ("functional", "precontact")
-BACKENDS = ("correspond",)
+BACKENDS = ("correspond", "segment")
 PARAMS = {
     "snap_erode_px": 2,
     "inset_frac": 0.1,  # a matched point moves this fraction of the way toward the mean grasp point
@@ -29,22 +34,38 @@ PARAMS = {
     # object point's distance is replaced by the far-end point
     "far_frac": FAR_FRAC,  # the far end, as in the functional stage
     "box_position": False,  # keep a match without image evidence (the box position) instead of the far end
+    "erode_px": 3,  # the use view's point stays this far inside the tool mask
 }
 
 
 def run(ctx) -> Outcome:
     fun, pre = ctx.inputs["functional"].data, ctx.inputs["precontact"]
     mask = png_to_mask(pre.blob("object_mask"))
+    grasp = np.asarray(pre.data["grasp_points"], np.float64)
+    blobs, extra = {}, {}
     if fun["window"] == "take":
         point, method, score = fun["point"], "same_frame", 1.0
     else:
         frames = ctx.dataset.frames(ctx.item.data["video_id"])
-        res = ctx.backend("correspond").match_point(frames.read(fun["frame"]), tuple(fun["box"]), tuple(fun["point"]),
-                                                    frames.read(pre.data["precontact_frame"]),
-                                                    tuple(pre.data["object_box"]))
-        point, method, score = res.point, res.method, res.score
-    grasp = np.asarray(pre.data["grasp_points"], np.float64)
-    if len(grasp) and method == BOX_POSITION and not ctx.params.box_position:
+        use_image = frames.read(fun["frame"])
+        corr = ctx.backend("correspond").correspondence(use_image, tuple(fun["box"]),
+                                                        frames.read(pre.data["precontact_frame"]),
+                                                        tuple(pre.data["object_box"]))
+        found = None
+        if corr.evidence or ctx.params.box_position or not len(grasp):
+            found = use_point(ctx.backend("segment"), use_image, tuple(fun["box"]), tuple(fun["target_box"]),
+                              ctx.params.erode_px)
+            blobs = {"tool_mask": mask_to_png(found.tool_mask), "target_mask": mask_to_png(found.target_mask)}
+            extra = {"use_point": found.point, "point_to_target_px": found.point_to_target_px,
+                     "tool_mask_score": found.tool_score, "target_mask_score": found.target_score}
+        if found is None or found.point is None:  # nothing to carry: the far end below
+            point, method, score = None, BOX_POSITION if found is None else "no_use_mask", corr.score
+        else:
+            res = corr.map(found.point)
+            point, method, score = res.point, res.method, res.score
+    if point is None and not len(grasp):
+        return skip("no_use_point", method=method)
+    if point is None or (len(grasp) and method == BOX_POSITION and not ctx.params.box_position):
         point, method, score = _far_end(pre, grasp, ctx.params.far_frac), far_end_method("unmatched", method), score
     elif method != "same_frame" and len(grasp) and too_near_grasp(point, grasp, mask, ctx.params.min_separation_frac):
         # A cross-clip match near the grasp points contradicts the tool's layout: the same far-end
@@ -57,8 +78,8 @@ def run(ctx) -> Outcome:
         inset = inset_toward(inset, grasp, ctx.params.inset_frac)
     snapped, moved = snap_into_mask(inset[None], mask, ctx.params.snap_erode_px)
     dist = float(np.min(np.hypot(*(grasp - snapped[0]).T))) if len(grasp) else float("nan")
-    return ok({"point": snapped[0], "raw_point": point, "method": method, "score": score, "path": fun["path"]},
-              method=method, score=score, snapped=bool(moved[0]), dist_to_grasp_px=dist)
+    return ok({"point": snapped[0], "raw_point": point, "method": method, "score": score, "path": fun["path"],
+               **extra}, blobs, method=method, score=score, snapped=bool(moved[0]), dist_to_grasp_px=dist)
 
 
 def _far_end(pre, grasp: np.ndarray, far_frac: float):

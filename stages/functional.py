@@ -17,7 +17,7 @@ from egomine.geometry.sampling import far_end_point
 from egomine.mining.functional import FAR_FRAC
 
 NAME = "functional"
-VERSION = 3
+VERSION = 4
 INPUTS = ("tooluse", "precontact")
 OPTIONAL_INPUTS = ("tooluse",)
 PARAMS = {
@@ -28,8 +28,9 @@ PARAMS = {
 def run(ctx) -> Outcome:
     use, pre = ctx.inputs["tooluse"], ctx.inputs["precontact"]
     if use.ok:
+        # The point itself is taken in the use view by ``correspond``, once it knows it can carry it.
         return ok({"path": "tooluse", "frame": use.data["precontact_frame"], "window": "use",
-                   "point": use.data["functional_point"], "box": use.data["tool_box"]})
+                   "box": use.data["tool_box"], "target_box": use.data["target_box"]})
     solid = png_to_mask(pre.blob("object_solid"))  # the object on its own colours (precontact)
     point = far_end_point(solid, np.asarray(pre.data["grasp_points"], np.float64), ctx.params.far_frac)
     return ok({"path": "farthest", "frame": pre.data["precontact_frame"], "window": "take", "point": point,

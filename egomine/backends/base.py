@@ -71,7 +71,24 @@ class CorrespondResult:
 
 
 @runtime_checkable
+class Correspondence(Protocol):
+    """What a corresponder found between two views of an object: ``map`` carries a point across.
+    ``evidence`` is False when the images gave no model (the classical backend found too few
+    consistent matches): every point would then come back as ``BOX_POSITION``, so a caller that
+    would replace such a point need not compute it."""
+
+    evidence: bool
+    score: float  # the support of the correspondence as a whole in [0, 1]; a mapped point's may be lower
+
+    def map(self, src_point: Point) -> CorrespondResult: ...
+
+
+@runtime_checkable
 class Corresponder(Protocol):
+    def correspondence(
+        self, src_image: np.ndarray, src_box: Box, dst_image: np.ndarray, dst_box: Box
+    ) -> Correspondence: ...
+
     def match_point(
         self,
         src_image: np.ndarray,
@@ -79,7 +96,7 @@ class Corresponder(Protocol):
         src_point: Point,
         dst_image: np.ndarray,
         dst_box: Box,
-    ) -> CorrespondResult: ...
+    ) -> CorrespondResult: ...  # correspondence(...).map(src_point)
 
 
 @dataclass

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import functools
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING
 
@@ -77,18 +78,25 @@ def pack_window(window: dict[int, FrameDetections]) -> dict:
 
 
 def _unpack(w: dict) -> dict[int, FrameDetections]:
+    return dict(_unpack_rows(w["hand_rows"], w["object_rows"], tuple(w["frames"])))
+
+
+# Five stages of an item read the same stored window, one after another in one worker; the detections
+# are immutable, so the last few windows unpacked are kept (about 12 ms an item on wild).
+@functools.lru_cache(maxsize=4)
+def _unpack_rows(hand_rows: str, object_rows: str, frames: tuple[int, ...]) -> dict[int, FrameDetections]:
     hands: dict[int, list[HandDetection]] = {}
     objects: dict[int, list[ObjectDetection]] = {}
-    for f, x1, y1, x2, y2, score, state, side, ox, oy in _rows(w["hand_rows"], len(HAND_COLUMNS)).tolist():
+    for f, x1, y1, x2, y2, score, state, side, ox, oy in _rows(hand_rows, len(HAND_COLUMNS)).tolist():
         try:
             st, sd = HAND_STATES[state], HAND_SIDES[side]
         except KeyError:
             raise ValueError(f"a stored detection window has a hand of state {state} / side {side}, "
                              "not a HandState / HandSide") from None
         hands.setdefault(int(f), []).append(HandDetection((x1, y1, x2, y2), score, st, sd, (ox, oy)))
-    for f, x1, y1, x2, y2, score in _rows(w["object_rows"], len(OBJECT_COLUMNS)).tolist():
+    for f, x1, y1, x2, y2, score in _rows(object_rows, len(OBJECT_COLUMNS)).tolist():
         objects.setdefault(int(f), []).append(ObjectDetection((x1, y1, x2, y2), score))
-    return {f: FrameDetections(f, tuple(hands.get(f, ())), tuple(objects.get(f, ()))) for f in w["frames"]}
+    return {f: FrameDetections(f, tuple(hands.get(f, ())), tuple(objects.get(f, ()))) for f in frames}
 
 
 def stored_window(source: DetectionSource, frames: Iterable[int], hand_min_score: float,

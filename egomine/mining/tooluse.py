@@ -1,4 +1,5 @@
-"""Tool-use evidence: the held tool, the target it works on, the frame before they meet, and their masks."""
+"""Tool-use evidence: the held tool, the target it works on, the frame before they meet, and (``use_point``)
+the tool's point nearest the target there."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from egomine.backends.base import Segmenter
+from egomine.geometry.masks import closest_point_to_mask
 from egomine.io.detections import hand_object
 from egomine.mining import dets
 from egomine.types import Box, FrameDetections, HandState, box_centre, box_iou
@@ -73,3 +76,26 @@ def split_tool_target(tool: np.ndarray, target: np.ndarray) -> tuple[np.ndarray,
     if not tool_mask.any() and tool.any():
         tool_mask, target_mask = tool, target & ~tool
     return tool_mask, target_mask
+
+
+@dataclass
+class UsePoint:
+    """The tool's point nearest its target at the tool-use pre-contact frame, and the masks it came from."""
+
+    point: tuple[float, float] | None  # None: the tool's or the target's mask came out empty
+    point_to_target_px: float
+    tool_mask: np.ndarray
+    target_mask: np.ndarray
+    tool_score: float
+    target_score: float
+
+
+def use_point(seg: Segmenter, image: np.ndarray, tool_box: Box, target_box: Box, erode_px: int) -> UsePoint:
+    """Segment the held tool and its target with box prompts and take the tool's point nearest the
+    target, ``erode_px`` inside the tool (seed C.2)."""
+    seg.set_image(image)
+    tool = seg.predict(box=tool_box)
+    target = seg.predict(box=target_box)
+    tool_mask, target_mask = split_tool_target(tool.mask, target.mask)
+    point, dist = closest_point_to_mask(tool_mask, target_mask, erode_px)
+    return UsePoint(point, dist, tool_mask, target_mask, tool.score, target.score)

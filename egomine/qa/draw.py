@@ -274,16 +274,18 @@ class ItemLogger:
         u = use.data
         img = self.frames.read(u["precontact_frame"])
         self.log(L.TOOLUSE, _jpeg(img, self.q))
-        masks = [(4, png_to_mask(use.blob("target_mask"))), (3, png_to_mask(use.blob("tool_mask")))]
-        self.log(f"{L.TOOLUSE}/masks", _seg(_labels(img.shape[:2], masks)))
         self.log(f"{L.TOOLUSE}/boxes", rr.Boxes2D(array=[u["tool_box"], u["target_box"]],
                                                   array_format=rr.Box2DFormat.XYXY, labels=["tool", "target"]))
-        self.log(f"{L.TOOLUSE}/functional_point", rr.Points2D(_pts(u["functional_point"]), colors=(230, 60, 200),
-                                                              radii=4.0))
         pre, cor = self.ok("precontact"), self.ok("correspond")
-        if pre is not None and cor is not None:
+        if cor is None or cor.data.get("use_point") is None:
+            return  # the use view's point is taken only where the correspondence could carry it
+        masks = [(4, png_to_mask(cor.blob("target_mask"))), (3, png_to_mask(cor.blob("tool_mask")))]
+        self.log(f"{L.TOOLUSE}/masks", _seg(_labels(img.shape[:2], masks)))
+        self.log(f"{L.TOOLUSE}/functional_point", rr.Points2D(_pts(cor.data["use_point"]), colors=(230, 60, 200),
+                                                              radii=4.0))
+        if pre is not None:
             img_p = self.frames.read(pre.data["precontact_frame"])
-            a, b = _pts(u["functional_point"]), _pts(cor.data["point"]) + [img.shape[1], 0]
+            a, b = _pts(cor.data["use_point"]), _pts(cor.data["point"]) + [img.shape[1], 0]
             self.log(L.CORRESPOND, _jpeg(_side_by_side(img, img_p), self.q))
             self.log(f"{L.CORRESPOND}/link", rr.LineStrips2D([np.vstack([a, b])], colors=(230, 60, 200),
                                                              labels=cor.data["method"]))

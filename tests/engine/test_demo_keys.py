@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "a26c1bde139f0d892a90d3f66b987ef039214e945870e1e459b2d87bddf7c2e1"  # correspond v8 (far end for unmatched use points), shard v4, detect v3 (packed windows), quality VERSION 10 (mask spans its box), precontact v14 (grasp points centred)
+PINNED = "0dd151e9c33c1208136634415caaf45a0e99d1b3bb01dbfb5f4c723ec521cb9c"  # tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, quality VERSION 10, precontact v14, shard v4
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

@@ -12,6 +12,7 @@ from egomine.engine.context import Params
 from egomine.engine.stage import discover
 from egomine.geometry.masks import mask_to_png
 from egomine.mining import dets
+from egomine.mining.tooluse import use_point
 from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection
 
 SPECS = discover()
@@ -146,9 +147,12 @@ def test_tooluse_skips():
     meet = {f: FrameDetections(f, (hand(HAND_ON_TOOL, offset=(-30.0, -20.0)),),
                                (ObjectDetection(TOOL, 0.9), ObjectDetection(near if f < 50 else target, 0.9)))
             for f in range(1, 80)}
-    out = run("tooluse", item=_use_item(), inputs={"detect": result(det_window(meet))}, dataset=Dataset(Frames(200)),
-              segmenter=Segmenter(empty=True))
-    assert out.reason == "empty_tool_or_target_mask" and out.numbers["tool_area"] == 0
+    out = run("tooluse", item=_use_item(), inputs={"detect": result(det_window(meet))}, dataset=Dataset(Frames(200)))
+    assert out.status == "ok" and out.data["precontact_frame"] < 50 and out.data["target_box"] == list(near)
+    # Its point is taken by correspond (use_point); with empty masks there is none to carry.
+    found = use_point(Segmenter(empty=True), Frames(200).read(out.data["precontact_frame"]), out.data["tool_box"],
+                      out.data["target_box"], 3)
+    assert found.point is None and not found.tool_mask.any()
 
 
 class SwallowingSegmenter(Segmenter):
@@ -159,15 +163,15 @@ class SwallowingSegmenter(Segmenter):
         return super().predict(box=(box[0] - grow, box[1] - grow, box[2] + grow, box[3] + grow))
 
 
-def test_tooluse_keeps_a_tool_whose_target_mask_swallowed_it():
+def test_the_use_point_stays_on_a_tool_whose_target_mask_swallowed_it():
     near, target = (125.0, 100.0, 165.0, 120.0), (110.0, 100.0, 150.0, 120.0)
     meet = {f: FrameDetections(f, (hand(HAND_ON_TOOL, offset=(-30.0, -20.0)),),
                                (ObjectDetection(TOOL, 0.9), ObjectDetection(near if f < 50 else target, 0.9)))
             for f in range(1, 80)}
-    out = run("tooluse", item=_use_item(), inputs={"detect": result(det_window(meet))}, dataset=Dataset(Frames(200)),
-              segmenter=SwallowingSegmenter())
+    out = run("tooluse", item=_use_item(), inputs={"detect": result(det_window(meet))}, dataset=Dataset(Frames(200)))
     assert out.status == "ok", out.reason
-    x, y = out.data["functional_point"]
+    x, y = use_point(SwallowingSegmenter(), Frames(200).read(out.data["precontact_frame"]), out.data["tool_box"],
+                     out.data["target_box"], 3).point
     assert TOOL[0] <= x <= TOOL[2] and TOOL[1] <= y <= TOOL[3]  # on the tool, not on the target
 
 

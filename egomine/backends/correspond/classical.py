@@ -10,6 +10,7 @@ the box (``method == "normalised_position"``, score 0.1).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
@@ -83,9 +84,9 @@ class ClassicalCorresponder:
             return None, 0  # nothing found, or a mirror / collapse
         return np.vstack([A, [0, 0, 1]]), int(inl.sum())
 
-    def match_point(
-        self, src_image: np.ndarray, src_box: Box, src_point: Point, dst_image: np.ndarray, dst_box: Box
-    ) -> CorrespondResult:
+    def correspondence(self, src_image: np.ndarray, src_box: Box, dst_image: np.ndarray, dst_box: Box) -> Fitted:
+        """The model (homography, else affine) fitted to the feature matches between the boxes; without
+        one, ``evidence`` is False and every point maps to its box position."""
         src_box = _check_box(src_box, src_image.shape, "src_box")
         dst_box = _check_box(dst_box, dst_image.shape, "dst_box")
         fa, fb = self._features(src_image, src_box), self._features(dst_image, dst_box)
@@ -110,20 +111,44 @@ class ClassicalCorresponder:
                 A, n_a = self._affine(src, dst)
                 if A is not None and n_a >= self.min_inliers:
                     model, method, n_inl = A, "affine", n_a
-        mapped = None if model is None else project_points(model, np.array([src_point], np.float64))[0]
+        score = _FALLBACK_SCORE if model is None else (n_inl / len(pairs)) * min(1.0, n_inl / (3.0 * self.min_inliers))
+        return Fitted(src_box, dst_box, model, method, n_inl, score, extra)
+
+    def match_point(
+        self, src_image: np.ndarray, src_box: Box, src_point: Point, dst_image: np.ndarray, dst_box: Box
+    ) -> CorrespondResult:
+        return self.correspondence(src_image, src_box, dst_image, dst_box).map(src_point)
+
+
+@dataclass
+class Fitted:
+    """A classical correspondence: the fitted model (None: no image evidence) and its support."""
+
+    src_box: Box
+    dst_box: Box
+    model: np.ndarray | None
+    method: str  # "homography", "affine", or "" without a model
+    n_inliers: int
+    score: float  # inlier support; without a model the box position's score
+    extra: dict[str, Any]
+
+    @property
+    def evidence(self) -> bool:
+        return self.model is not None
+
+    def map(self, src_point: Point) -> CorrespondResult:
+        extra = dict(self.extra)
+        mapped = None if self.model is None else project_points(self.model, np.array([src_point], np.float64))[0]
         if mapped is None or not np.all(np.isfinite(mapped)):
-            point, transposed = normalised_position(src_box, src_point, dst_box)
+            point, transposed = normalised_position(self.src_box, src_point, self.dst_box)
             extra["transposed"] = transposed
-            return CorrespondResult(
-                point=point, score=_FALLBACK_SCORE, method=BOX_POSITION, extra=extra
-            )
+            return CorrespondResult(point=point, score=_FALLBACK_SCORE, method=BOX_POSITION, extra=extra)
         x, y = float(mapped[0]), float(mapped[1])
-        snapped = (min(max(x, dst_box[0]), dst_box[2]), min(max(y, dst_box[1]), dst_box[3]))
-        extra.update(n_inliers=n_inl, model=model.tolist(), snapped=bool(snapped != (x, y)))
-        score = (n_inl / len(pairs)) * min(1.0, n_inl / (3.0 * self.min_inliers))
-        return CorrespondResult(
-            point=(float(snapped[0]), float(snapped[1])), score=float(score), method=method, extra=extra
-        )
+        b = self.dst_box
+        snapped = (min(max(x, b[0]), b[2]), min(max(y, b[1]), b[3]))
+        extra.update(n_inliers=self.n_inliers, model=self.model.tolist(), snapped=bool(snapped != (x, y)))
+        return CorrespondResult(point=(float(snapped[0]), float(snapped[1])), score=float(self.score),
+                                method=self.method, extra=extra)
 
 
 @register(

@@ -150,6 +150,12 @@ class Dinov2Corresponder:
             patches = torch.nn.functional.normalize(patches, dim=-1)
         return patches.cpu().numpy().reshape(g.grid_h, g.grid_w, -1), g
 
+    def correspondence(self, src_image: np.ndarray, src_box: Box, dst_image: np.ndarray, dst_box: Box) -> PatchField:
+        """Both crops' patch features; a point is mapped by its nearest neighbour (``PatchField.map``)."""
+        fs, gs = self.features(src_image, src_box)
+        fd, gd = self.features(dst_image, dst_box)
+        return PatchField(fs, gs, fd, gd, self.mutual_tol, self.mutual_penalty)
+
     def match_point(
         self,
         src_image: np.ndarray,
@@ -159,8 +165,29 @@ class Dinov2Corresponder:
         dst_box: Box,
     ) -> CorrespondResult:
         """``src_point`` (in ``src_box``) mapped into ``dst_image`` pixels inside ``dst_box``."""
-        fs, gs = self.features(src_image, src_box)
-        fd, gd = self.features(dst_image, dst_box)
+        return self.correspondence(src_image, src_box, dst_image, dst_box).map(src_point)
+
+
+@dataclass
+class PatchField:
+    """Two views' patch features: every point has a nearest neighbour, so there is always evidence."""
+
+    fs: np.ndarray
+    gs: CropGeometry
+    fd: np.ndarray
+    gd: CropGeometry
+    mutual_tol: float
+    mutual_penalty: float
+    evidence: bool = True
+
+    @property
+    def score(self) -> float:
+        """The mean best similarity of the source patches in the destination, clipped to [0, 1]."""
+        best = (self.fs.reshape(-1, self.fs.shape[-1]) @ self.fd.reshape(-1, self.fd.shape[-1]).T).max(axis=1)
+        return float(min(1.0, max(0.0, float(best.mean()))))
+
+    def map(self, src_point: Point) -> CorrespondResult:
+        fs, gs, fd, gd = self.fs, self.gs, self.fd, self.gd
         q = _bilinear(fs, *gs.to_grid(src_point))
         u, v, sim = _peak(fd @ q)
         back = _bilinear(fd, u, v)
