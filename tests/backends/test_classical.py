@@ -65,6 +65,10 @@ def test_correspond_known_affine(tool):
         expected = A @ np.r_[p, 1.0]
         assert r.method in ("homography", "affine")
         assert np.linalg.norm(np.array(r.point) - expected) < 3.0 and 0 < r.score <= 1
+    # One fitted correspondence carries every point the same way, with image evidence behind it.
+    corr = cor.correspondence(img, mask_box(obj), dst, mask_box(dst_obj))
+    assert corr.evidence and corr.map(tuple(_centre(blade))) == cor.match_point(img, mask_box(obj),
+                                                                                 tuple(_centre(blade)), dst, mask_box(dst_obj))
 
 
 def test_correspond_fallback(tool):
@@ -75,6 +79,10 @@ def test_correspond_fallback(tool):
     src_box, dst_box = mask_box(obj), (50.0, 20.0, 250.0, 120.0)
     r = cor.match_point(img, src_box, tuple(_centre(blade)), flat, dst_box)
     assert r.method == "normalised_position" and r.extra["transposed"] is False
+    # No model: the correspondence says so before any point is asked of it (the use view's point is
+    # then not computed), and every point it maps is a box position with the fallback's score.
+    corr = cor.correspondence(img, src_box, flat, dst_box)
+    assert not corr.evidence and corr.score == r.score and corr.map((10.0, 10.0)).method == "normalised_position"
     assert dst_box[0] <= r.point[0] <= dst_box[2] and dst_box[1] <= r.point[1] <= dst_box[3]
     with pytest.raises(ValueError, match="dst_box"):
         cor.match_point(img, src_box, (0, 0), flat, (5, 5, 1, 1))

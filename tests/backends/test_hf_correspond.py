@@ -64,6 +64,8 @@ def test_shifted_copy_maps_points_by_the_shift(dino, frame):
     _, g = dino.features(frame, BOX)
     pts = np.random.default_rng(4).uniform([32, 22], [148, 98], (20, 2))
     res = [dino.match_point(frame, BOX, tuple(p), shifted, dst_box) for p in pts]
+    field = dino.correspondence(frame, BOX, shifted, dst_box)  # both patch fields once, for every point
+    assert field.evidence and 0 <= field.score <= 1 and [field.map(tuple(p)) for p in pts] == res
     err = np.array(
         [np.hypot(r.point[0] - p[0] - dx, r.point[1] - p[1] - dy) for r, p in zip(res, pts, strict=True)]
     )
