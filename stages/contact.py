@@ -18,7 +18,7 @@ from egomine.mining.contactframe import first_contact, overlap_box
 from egomine.mining.critical import annotated_contact
 
 NAME = "contact"
-VERSION = 4
+VERSION = 5
 INPUTS = ("detect",)
 BACKENDS = ("segment",)
 PARAMS = {
@@ -57,7 +57,7 @@ def run(ctx) -> Outcome:
     image = ctx.dataset.frames(ctx.item.data["video_id"]).read(d.frame)
     seg = ctx.backend("segment")
     seg.set_image(image)
-    hand_seg = seg.predict(box=hand.box, multimask=True)
+    hand_seg = seg.predict(box=hand.box, multimask=True, coarse=True)
     overlap = overlap_box(hand.box, obj.box, p.overlap_margin_px, det["size"])
     points, path, numbers = contact_points(hand_seg.mask, overlap, n_sample=p.n_sample, n_keep=p.n_keep,
                                            min_points=p.min_contour_points)

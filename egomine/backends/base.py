@@ -54,6 +54,7 @@ class Segmenter(Protocol):
         box: Box | None = None,
         multimask: bool = True,
         mask_prior: np.ndarray | None = None,  # bool HxW: the object is known to lie here
+        coarse: bool = False,  # no parts a few pixels wide to keep (a hand, not a tool): may cost less
     ) -> SegmentResult: ...
 
 

@@ -21,8 +21,14 @@ from egomine.timing import timed
 from egomine.types import Box
 
 _MAX_UPSCALE = 3.0
-_UPSCALE_TO = 320  # small crops are upsampled (up to 3x) toward this longer side: bench, 192 costs
+UPSCALE_TO = 320  # small crops are upsampled (up to 3x) toward this longer side: bench, 192 costs
 # 13 points of grasp-point accuracy for 1.6x speed
+# A coarse region (``coarse=True``: the hand at contact) toward this one. Bench, 50 a preset, against
+# 320: wild's samples unchanged, easy 1 grasp point in 250 fewer in its part, hard samples with a part
+# IoU < 0.5 30 -> 28 %; the hand's GrabCut costs half (contact 0.086 -> 0.051 CPU-s). Without any
+# upsampling it costs a fifth, but the outline loses the fingers: a third of the takes keep one contact
+# point of five, and wild loses a take.
+COARSE_UPSCALE_TO = 200
 _MAX_SIDE = 320
 _SPLIT_MAX_PIXELS = 40_000
 _PART_MIN_FRAC = 0.15  # a separate part kept beside the largest must have this share of its area
@@ -88,6 +94,7 @@ def _grabcut(
     prior: np.ndarray | None = None,
     part_gap_px: int = 0,
     ring_tau: float = 0.0,
+    upscale_to: int = UPSCALE_TO,
 ) -> np.ndarray:
     """GrabCut on a crop: outside the grown box sure background, inside probable foreground (or, with a
     bool ``prior`` of the frame, probable fg/bg by the prior), seeds as sure fg/bg discs. With
@@ -103,7 +110,7 @@ def _grabcut(
     # Small crops are upsampled: GrabCut's smoothness term erases structures a few pixels wide
     # (thin handles at 456x256), and at 2-3x they survive.
     side = max(cx2 - cx1, cy2 - cy1)
-    s = min(_MAX_SIDE / side, max(1.0, min(_MAX_UPSCALE, _UPSCALE_TO / side)))
+    s = min(_MAX_SIDE / side, max(1.0, min(_MAX_UPSCALE, upscale_to / side)))
     crop = image[cy1:cy2, cx1:cx2]
     cw, ch = max(4, round((cx2 - cx1) * s)), max(4, round((cy2 - cy1) * s))
     small = cv2.resize(crop, (cw, ch), interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR) if s != 1 else crop.copy()
@@ -285,6 +292,7 @@ def segment_in_box(
     part_gap_px: int = 0,
     refine: dict | None = None,
     ring_tau: float = 0.0,
+    upscale_to: int = UPSCALE_TO,
 ) -> tuple[np.ndarray, float]:
     """The object in ``box`` (grown by ``margin_px``): GrabCut with positives as sure foreground and
     negatives as sure background discs, and inside the box ``prior`` (bool, frame-sized) as probable
@@ -292,10 +300,10 @@ def segment_in_box(
     its area within ``part_gap_px`` of it, 0: none), with the boundary re-decided
     by ``refine_boundary`` with the keywords ``refine`` (None: as GrabCut left it), and the
     heuristic score. ``ring_tau``: box pixels of the surroundings' colours start as background
-    (``_grabcut``)."""
+    (``_grabcut``); ``upscale_to``: the side small crops are upsampled toward."""
     image = _check_image(image)
     mask = _grabcut(image, box, _pts(positives), _pts(negatives), iters, margin_px, prior=prior,
-                    part_gap_px=part_gap_px, ring_tau=ring_tau)
+                    part_gap_px=part_gap_px, ring_tau=ring_tau, upscale_to=upscale_to)
     if refine is not None and mask.any():
         mask = refine_boundary(image, mask, **refine)
     return mask, mask_score(image, mask)

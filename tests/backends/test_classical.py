@@ -50,6 +50,23 @@ def test_segmenter_prompts(tool):
         seg.predict()
 
 
+def test_a_coarse_region_is_segmented_on_a_smaller_crop_and_keeps_its_outline():
+    # A hand-sized blob with two 4 px fingers on a textured table, at 456x256.
+    rng = np.random.default_rng(3)
+    img = rng.integers(90, 130, (256, 456, 3), dtype=np.uint8)
+    hand = np.zeros((256, 456), np.uint8)
+    cv2.ellipse(hand, (200, 140), (30, 22), 0, 0, 360, 1, -1)
+    hand[100:125, 185:189] = 1
+    hand[100:125, 205:209] = 1
+    img[hand > 0] = (60, 120, 200)
+    seg = create("segment", BackendSpec("classical"))
+    seg.set_image(img)
+    box = mask_box(hand > 0)
+    fine, coarse = seg.predict(box=box), seg.predict(box=box, coarse=True)
+    assert mask_iou(fine.mask, hand > 0) >= 0.9 and mask_iou(coarse.mask, hand > 0) >= 0.9
+    assert coarse.mask[110, 186:188].all()  # a finger is kept
+
+
 def test_correspond_known_affine(tool):
     img, handle, blade = tool
     obj = handle | blade

@@ -20,7 +20,7 @@ class _Recorder:
         self.calls.append(("set_image", image.shape))
         self.shape = image.shape[:2]
 
-    def predict(self, points=None, labels=None, box=None, multimask=True, mask_prior=None):
+    def predict(self, points=None, labels=None, box=None, multimask=True, mask_prior=None, coarse=False):
         self.calls.append(("predict", points.tolist(), labels.tolist(), tuple(box), multimask, mask_prior))
         ys, xs = np.mgrid[: self.shape[0], : self.shape[1]]
         p = np.stack([xs, ys], -1).astype(np.float64)

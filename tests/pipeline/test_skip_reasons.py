@@ -51,7 +51,7 @@ class Segmenter:
     def set_image(self, image):
         self.shape = image.shape[:2]
 
-    def predict(self, points=None, labels=None, box=None, multimask=True, mask_prior=None):
+    def predict(self, points=None, labels=None, box=None, multimask=True, mask_prior=None, coarse=False):
         m = np.zeros(self.shape, bool)
         if not self.empty and box is not None:
             m[int(box[1]):int(box[3]) + 1, int(box[0]):int(box[2]) + 1] = True
@@ -158,7 +158,7 @@ def test_tooluse_skips():
 class SwallowingSegmenter(Segmenter):
     """The target's mask is its box grown by 30 px: it covers the whole tool held over it."""
 
-    def predict(self, points=None, labels=None, box=None, multimask=True, mask_prior=None):
+    def predict(self, points=None, labels=None, box=None, multimask=True, mask_prior=None, coarse=False):
         grow = 30 if box is not None and box[0] > 120 else 0
         return super().predict(box=(box[0] - grow, box[1] - grow, box[2] + grow, box[3] + grow))
 

@@ -27,6 +27,8 @@ import numpy as np
 from egomine.backends.base import SegmentResult, check_prompt
 from egomine.backends.registry import register
 from egomine.geometry.segmentation import (
+    COARSE_UPSCALE_TO,
+    UPSCALE_TO,
     grabcut_rect,
     mask_score,
     refine_boundary,
@@ -127,12 +129,12 @@ class ClassicalSegmenter:
         return refine_boundary(self.full, up, band_px=band, threshold=self.refine["threshold"], window_px=window)
 
     def _object(self, box: Box, seeds: np.ndarray, negatives: np.ndarray,
-                prior: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+                prior: np.ndarray | None = None, upscale_to: int = UPSCALE_TO) -> tuple[np.ndarray, float]:
         # The graspable and functional prompts share box and point set (labels swapped, so in another
         # order): segment once. Seeds are discs stamped into GrabCut's mask, their order is immaterial.
         seeds = seeds[np.lexsort(seeds.T[::-1])] if len(seeds) else seeds
         key = (tuple(round(float(v), 3) for v in box), seeds.round(3).tobytes(), negatives.round(3).tobytes(),
-               None if prior is None else hash(np.packbits(prior).tobytes()))
+               None if prior is None else hash(np.packbits(prior).tobytes()), upscale_to)
         if key not in self._objects:
             mask, score = segment_in_box(
                 self.image,
@@ -145,6 +147,7 @@ class ClassicalSegmenter:
                 part_gap_px=self.part_gap_px,
                 refine=self.refine,
                 ring_tau=self.ring_colour_tau,
+                upscale_to=upscale_to,
             )
             if not mask.any() and (self.scale < 1.0 or self.small_rect_fallback):
                 mask = grabcut_rect(self.image, box)
@@ -166,16 +169,19 @@ class ClassicalSegmenter:
         box: Box | None = None,
         multimask: bool = True,
         mask_prior: np.ndarray | None = None,
+        coarse: bool = False,
     ) -> SegmentResult:
         if self.image is None:
             raise RuntimeError("call set_image before predict")
         pts, lab, _ = check_prompt(points, labels, box, "predict")
         if box is None:
             box = _points_box(pts, self.full.shape)
+        # A coarse region's crop is upsampled less (``COARSE_UPSCALE_TO``).
+        upscale_to = COARSE_UPSCALE_TO if coarse else UPSCALE_TO
         if self.scale == 1.0:
-            return self._predict(pts, lab, box, mask_prior)
+            return self._predict(pts, lab, box, mask_prior, upscale_to)
         prior = self._mask_to_work(mask_prior) if mask_prior is not None and mask_prior.any() else None
-        r = self._predict(self._to_work(pts).reshape(-1, 2), lab, self._box_to_work(box), prior)
+        r = self._predict(self._to_work(pts).reshape(-1, 2), lab, self._box_to_work(box), prior, upscale_to)
         extra = {**r.extra, "work_scale": self.scale}
         mask = self._mask_to_frame(r.mask)
         if not mask.any() and r.extra.get("path") in ("object", "box_negatives"):
@@ -184,7 +190,8 @@ class ClassicalSegmenter:
                 return SegmentResult(mask=full[0], score=full[1], extra={**extra, "path": "full_rect"})
         return SegmentResult(mask=mask, score=r.score, extra=extra)
 
-    def _predict(self, pts: np.ndarray, lab: np.ndarray, box: Box, mask_prior: np.ndarray | None) -> SegmentResult:
+    def _predict(self, pts: np.ndarray, lab: np.ndarray, box: Box, mask_prior: np.ndarray | None,
+                 upscale_to: int) -> SegmentResult:
         """``predict`` on the working image, with prompts in its pixels."""
         pos, neg = pts[lab == 1], pts[lab == 0]
         # A prior object mask (e.g. the footprint of egomine.mining.plate) initialises GrabCut's
@@ -192,14 +199,14 @@ class ClassicalSegmenter:
         prior = mask_prior.astype(bool) if mask_prior is not None and mask_prior.any() else None
         if len(pos) == 0:
             # Only negatives: the object in the box, with the negatives as background strokes.
-            mask, score = self._object(box, np.zeros((0, 2)), neg, prior)
+            mask, score = self._object(box, np.zeros((0, 2)), neg, prior, upscale_to)
             return SegmentResult(mask=mask, score=score, extra={"path": "box_negatives"})
         if prior is not None:
             # With a prior object mask the prompts only choose the part: split it as it is (the
             # mask was already segmented from this frame; a second GrabCut would only drift).
             obj, obj_score = prior, mask_score(self.image, prior)
         else:
-            obj, obj_score = self._object(box, pts, np.zeros((0, 2)))
+            obj, obj_score = self._object(box, pts, np.zeros((0, 2)), upscale_to=upscale_to)
         if len(neg) == 0:
             return SegmentResult(mask=obj, score=obj_score, extra={"path": "object"})
         part, _ = split_parts(self.image, obj, pos, neg)

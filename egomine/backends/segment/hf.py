@@ -103,6 +103,7 @@ class SamSegmenter:
         box: Box | None = None,
         multimask: bool = True,
         mask_prior: np.ndarray | None = None,
+        coarse: bool = False,  # SAM's cost does not depend on it
     ) -> SegmentResult:
         """The best mask (by predicted IoU) for one prompt: points with labels 1/0 and/or a box.
 
