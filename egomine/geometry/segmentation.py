@@ -341,6 +341,7 @@ def split_parts(
     positives: np.ndarray,
     negatives: np.ndarray,
     beta: float = 3.0,
+    cache: dict | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Split ``object_mask`` into the part holding the positive seeds and the part holding the negative.
 
@@ -349,7 +350,9 @@ def split_parts(
     ``dE_med`` its median inside the mask, so texture noise costs little and part edges a lot. On a
     drawn knife (noisy handle and blade, 8 grey levels of noise) this beat a seeded watershed at every
     contrast tried (min part IoU 0.98 vs 0.63-0.99 at a 20-level contrast). Parts are disjoint and
-    cover the mask.
+    cover the mask. ``cache`` (a dict kept for one ``image``) keeps each object's step costs and each
+    seed set's distances: the graspable and functional prompts split one object with the seed sets
+    swapped, and the second split then costs no geodesic.
     """
     image = _check_image(image)
     mask = np.asarray(object_mask, bool)
@@ -361,43 +364,62 @@ def split_parts(
         return mask.copy(), empty
     if len(pos) == 0:
         return empty, mask.copy()
+    cache = {} if cache is None else cache
+    key = (np.packbits(mask).tobytes(), mask.shape, float(beta))
+    if key not in cache:
+        cache[key] = (_SplitField(image, mask, beta), {})
+    field, dists = cache[key]
+    part = field.distance(pos, dists) <= field.distance(neg, dists)
+    return field.to_frame(part, mask)
 
-    ys, xs = np.nonzero(mask)
-    y1, y2, x1, x2 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
-    s = min(1.0, float(np.sqrt(_SPLIT_MAX_PIXELS / ((y2 - y1) * (x2 - x1)))))
-    size = (max(1, round((x2 - x1) * s)), max(1, round((y2 - y1) * s)))
-    py1, px1 = max(0, y1 - 2), max(0, x1 - 2)  # blur with a little real context around the mask
-    lab_full = cv2.cvtColor(cv2.GaussianBlur(image[py1 : y2 + 2, px1 : x2 + 2], (5, 5), 0), cv2.COLOR_BGR2Lab)
-    crop = lab_full[y1 - py1 : y2 - py1, x1 - px1 : x2 - px1]
-    m = mask[y1:y2, x1:x2].astype(np.uint8)
-    if s < 1:
-        crop = cv2.resize(crop, size, interpolation=cv2.INTER_AREA)
-        m = cv2.resize(m, size, interpolation=cv2.INTER_NEAREST)
-    m = m.astype(bool)
-    if not m.any():
-        m = np.ones_like(m)
-    lab = crop.astype(np.float64)
-    inside_h, inside_v = m[:, 1:] & m[:, :-1], m[1:] & m[:-1]
-    de_h = np.linalg.norm(lab[:, 1:] - lab[:, :-1], axis=2)
-    de_v = np.linalg.norm(lab[1:] - lab[:-1], axis=2)
-    both = np.concatenate([de_h[inside_h], de_v[inside_v]])
-    ref = max(float(np.median(both)) if both.size else 1.0, 1.0)  # >= 1 dE: flat parts stay finite
-    # Capped step costs and a finite wall outside the mask keep the cumulative sums precise in float64.
-    ch, cv = np.zeros(m.shape), np.zeros(m.shape)
-    ch[:, 1:] = 1 + np.minimum(beta * (de_h / ref) ** 2, 1e4) + 1e6 * ~inside_h
-    cv[1:, :] = 1 + np.minimum(beta * (de_v / ref) ** 2, 1e4) + 1e6 * ~inside_v
 
-    def seeds(p: np.ndarray) -> np.ndarray:
-        q, _ = snap_into_mask((p - [x1, y1]) * s, m, erode_px=1)
-        out = np.zeros_like(m)
-        out[q[:, 1].astype(int), q[:, 0].astype(int)] = True
-        return out
+class _SplitField:
+    """The step costs of the geodesic split of one object in one image (``split_parts``), on the
+    object's bounding crop, downscaled to at most ``_SPLIT_MAX_PIXELS``."""
 
-    d_pos, d_neg = _geodesic(seeds(pos), ch, cv), _geodesic(seeds(neg), ch, cv)
-    part = d_pos <= d_neg
-    if s < 1:
-        part = cv2.resize(part.astype(np.uint8), (x2 - x1, y2 - y1), interpolation=cv2.INTER_NEAREST) > 0
-    pos_mask = empty.copy()
-    pos_mask[y1:y2, x1:x2] = part
-    pos_mask &= mask
-    return pos_mask, mask & ~pos_mask
+    def __init__(self, image: np.ndarray, mask: np.ndarray, beta: float):
+        ys, xs = np.nonzero(mask)
+        y1, y2, x1, x2 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
+        s = min(1.0, float(np.sqrt(_SPLIT_MAX_PIXELS / ((y2 - y1) * (x2 - x1)))))
+        size = (max(1, round((x2 - x1) * s)), max(1, round((y2 - y1) * s)))
+        py1, px1 = max(0, y1 - 2), max(0, x1 - 2)  # blur with a little real context around the mask
+        lab_full = cv2.cvtColor(cv2.GaussianBlur(image[py1 : y2 + 2, px1 : x2 + 2], (5, 5), 0), cv2.COLOR_BGR2Lab)
+        crop = lab_full[y1 - py1 : y2 - py1, x1 - px1 : x2 - px1]
+        m = mask[y1:y2, x1:x2].astype(np.uint8)
+        if s < 1:
+            crop = cv2.resize(crop, size, interpolation=cv2.INTER_AREA)
+            m = cv2.resize(m, size, interpolation=cv2.INTER_NEAREST)
+        m = m.astype(bool)
+        if not m.any():
+            m = np.ones_like(m)
+        lab = crop.astype(np.float64)
+        inside_h, inside_v = m[:, 1:] & m[:, :-1], m[1:] & m[:-1]
+        de_h = np.linalg.norm(lab[:, 1:] - lab[:, :-1], axis=2)
+        de_v = np.linalg.norm(lab[1:] - lab[:-1], axis=2)
+        both = np.concatenate([de_h[inside_h], de_v[inside_v]])
+        ref = max(float(np.median(both)) if both.size else 1.0, 1.0)  # >= 1 dE: flat parts stay finite
+        # Capped step costs and a finite wall outside the mask keep the cumulative sums precise in float64.
+        self.ch, self.cv = np.zeros(m.shape), np.zeros(m.shape)
+        self.ch[:, 1:] = 1 + np.minimum(beta * (de_h / ref) ** 2, 1e4) + 1e6 * ~inside_h
+        self.cv[1:, :] = 1 + np.minimum(beta * (de_v / ref) ** 2, 1e4) + 1e6 * ~inside_v
+        self.m, self.s, self.origin, self.shape = m, s, (x1, y1), (x2 - x1, y2 - y1)
+
+    def distance(self, points: np.ndarray, dists: dict) -> np.ndarray:
+        """Geodesic distance from ``points`` (frame pixels, snapped into the object), kept in ``dists``."""
+        key = points.tobytes()
+        if key not in dists:
+            q, _ = snap_into_mask((points - list(self.origin)) * self.s, self.m, erode_px=1)
+            seed = np.zeros_like(self.m)
+            seed[q[:, 1].astype(int), q[:, 0].astype(int)] = True
+            dists[key] = _geodesic(seed, self.ch, self.cv)
+        return dists[key]
+
+    def to_frame(self, part: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The part (crop pixels) as frame masks: (part, rest of the object)."""
+        if self.s < 1:
+            part = cv2.resize(part.astype(np.uint8), self.shape, interpolation=cv2.INTER_NEAREST) > 0
+        (x1, y1), (w, h) = self.origin, self.shape
+        pos_mask = np.zeros_like(mask)
+        pos_mask[y1 : y1 + h, x1 : x1 + w] = part
+        pos_mask &= mask
+        return pos_mask, mask & ~pos_mask

@@ -54,6 +54,14 @@ def test_split_parts_two_part_tool(seed, angle):
     # Reversing the seeds swaps the parts.
     b2, a2 = split_parts(img, tool, func, grasp)
     assert np.array_equal(a, a2) and np.array_equal(b, b2)
+    # With a cache (one per image) both splits give the same masks, from one object's costs and one
+    # distance map per seed set.
+    cache: dict = {}
+    a3, b3 = split_parts(img, tool, grasp, func, cache=cache)
+    b4, a4 = split_parts(img, tool, func, grasp, cache=cache)
+    assert all(np.array_equal(x, y) for x, y in ((a, a3), (b, b3), (a, a4), (b, b4)))
+    [(_, dists)] = cache.values()
+    assert len(dists) == 2
 
 
 @pytest.mark.parametrize("seed,angle", [(0, 15.0), (1, -30.0), (3, 0.0)])

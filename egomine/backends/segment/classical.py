@@ -88,6 +88,7 @@ class ClassicalSegmenter:
         self.full: np.ndarray | None = None  # the frame as given
         self.scale = 1.0  # working pixels per frame pixel
         self._objects: dict[tuple, tuple[np.ndarray, float]] = {}
+        self._splits: dict = {}  # split_parts' step costs and distances for this image
 
     def set_image(self, image: np.ndarray) -> None:
         if (
@@ -104,7 +105,7 @@ class ClassicalSegmenter:
             self.image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
         else:
             self.image = image
-        self._objects = {}
+        self._objects, self._splits = {}, {}
 
     # Frame pixels <-> working pixels (OpenCV's resize convention: pixel centres at integers).
     def _to_work(self, pts: np.ndarray) -> np.ndarray:
@@ -209,7 +210,7 @@ class ClassicalSegmenter:
             obj, obj_score = self._object(box, pts, np.zeros((0, 2)), upscale_to=upscale_to)
         if len(neg) == 0:
             return SegmentResult(mask=obj, score=obj_score, extra={"path": "object"})
-        part, _ = split_parts(self.image, obj, pos, neg)
+        part, _ = split_parts(self.image, obj, pos, neg, cache=self._splits)
         # The object score, tempered by how well the part itself stands out (edges, colour).
         score = obj_score * mask_score(self.image, part) ** 0.5 if part.any() else 0.0
         return SegmentResult(
