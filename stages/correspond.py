@@ -46,23 +46,7 @@ def run(ctx) -> Outcome:
     if fun["window"] == "take":
         point, method, score = fun["point"], "same_frame", 1.0
     else:
-        frames = ctx.dataset.frames(ctx.item.data["video_id"])
-        use_image = frames.read(fun["frame"])
-        corr = ctx.backend("correspond").correspondence(use_image, tuple(fun["box"]),
-                                                        frames.read(pre.data["precontact_frame"]),
-                                                        tuple(pre.data["object_box"]))
-        found = None
-        if corr.evidence or ctx.params.box_position or not len(grasp):
-            found = use_point(ctx.backend("segment"), use_image, tuple(fun["box"]), tuple(fun["target_box"]),
-                              ctx.params.erode_px)
-            blobs = {"tool_mask": mask_to_png(found.tool_mask), "target_mask": mask_to_png(found.target_mask)}
-            extra = {"use_point": found.point, "point_to_target_px": found.point_to_target_px,
-                     "tool_mask_score": found.tool_score, "target_mask_score": found.target_score}
-        if found is None or found.point is None:  # nothing to carry: the far end below
-            point, method, score = None, BOX_POSITION if found is None else "no_use_mask", corr.score
-        else:
-            res = corr.map(found.point)
-            point, method, score = res.point, res.method, res.score
+        point, method, score, blobs, extra = _carried_use_point(ctx, fun, pre.data, need=not len(grasp))
     if point is None and not len(grasp):
         return skip("no_use_point", method=method)
     if point is None or (len(grasp) and method == BOX_POSITION and not ctx.params.box_position):
@@ -80,6 +64,27 @@ def run(ctx) -> Outcome:
     dist = float(np.min(np.hypot(*(grasp - snapped[0]).T))) if len(grasp) else float("nan")
     return ok({"point": snapped[0], "raw_point": point, "method": method, "score": score, "path": fun["path"],
                **extra}, blobs, method=method, score=score, snapped=bool(moved[0]), dist_to_grasp_px=dist)
+
+
+def _carried_use_point(ctx, fun: dict, pre: dict, need: bool):
+    """The use view's point carried into the take view: (point or None, method, score, blobs, data).
+    The tool and target are segmented in the use view only when the correspondence has image
+    evidence, or when its box position is wanted (``box_position``, or ``need``: no far end to fall
+    back on); None: nothing to carry (the far end stands in)."""
+    frames = ctx.dataset.frames(ctx.item.data["video_id"])
+    use_image = frames.read(fun["frame"])
+    corr = ctx.backend("correspond").correspondence(use_image, tuple(fun["box"]), frames.read(pre["precontact_frame"]),
+                                                    tuple(pre["object_box"]))
+    if not (corr.evidence or ctx.params.box_position or need):
+        return None, BOX_POSITION, corr.score, {}, {}
+    found = use_point(ctx.backend("segment"), use_image, tuple(fun["box"]), tuple(fun["target_box"]), ctx.params.erode_px)
+    blobs = {"tool_mask": mask_to_png(found.tool_mask), "target_mask": mask_to_png(found.target_mask)}
+    data = {"use_point": found.point, "point_to_target_px": found.point_to_target_px,
+            "tool_mask_score": found.tool_score, "target_mask_score": found.target_score}
+    if found.point is None:
+        return None, "no_use_mask", corr.score, blobs, data
+    res = corr.map(found.point)
+    return res.point, res.method, res.score, blobs, data
 
 
 def _far_end(pre, grasp: np.ndarray, far_frac: float):
