@@ -84,7 +84,7 @@ class ClassicalCorresponder:
             return None, 0  # nothing found, or a mirror / collapse
         return np.vstack([A, [0, 0, 1]]), int(inl.sum())
 
-    def correspondence(self, src_image: np.ndarray, src_box: Box, dst_image: np.ndarray, dst_box: Box) -> Fitted:
+    def correspondence(self, src_image: np.ndarray, src_box: Box, dst_image: np.ndarray, dst_box: Box) -> FittedCorrespondence:
         """The model (homography, else affine) fitted to the feature matches between the boxes; without
         one, ``evidence`` is False and every point maps to its box position."""
         src_box = _check_box(src_box, src_image.shape, "src_box")
@@ -112,7 +112,7 @@ class ClassicalCorresponder:
                 if A is not None and n_a >= self.min_inliers:
                     model, method, n_inl = A, "affine", n_a
         score = _FALLBACK_SCORE if model is None else (n_inl / len(pairs)) * min(1.0, n_inl / (3.0 * self.min_inliers))
-        return Fitted(src_box, dst_box, model, method, n_inl, score, extra)
+        return FittedCorrespondence(src_box, dst_box, model, method, n_inl, score, extra)
 
     def match_point(
         self, src_image: np.ndarray, src_box: Box, src_point: Point, dst_image: np.ndarray, dst_box: Box
@@ -121,7 +121,7 @@ class ClassicalCorresponder:
 
 
 @dataclass
-class Fitted:
+class FittedCorrespondence:
     """A classical correspondence: the fitted model (None: no image evidence) and its support."""
 
     src_box: Box
