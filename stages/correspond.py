@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from egomine.backends.base import BOX_POSITION
+from egomine.backends.base import BOX_POSITION, correspondence_of
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.geometry.sampling import far_end_point, snap_into_mask
@@ -73,8 +73,8 @@ def _carried_use_point(ctx, fun: dict, pre: dict, need: bool):
     back on); None: nothing to carry (the far end stands in)."""
     frames = ctx.dataset.frames(ctx.item.data["video_id"])
     use_image = frames.read(fun["frame"])
-    corr = ctx.backend("correspond").correspondence(use_image, tuple(fun["box"]), frames.read(pre["precontact_frame"]),
-                                                    tuple(pre["object_box"]))
+    corr = correspondence_of(ctx.backend("correspond"), use_image, tuple(fun["box"]), frames.read(pre["precontact_frame"]),
+                             tuple(pre["object_box"]))
     if not (corr.evidence or ctx.params.box_position or need):
         return None, BOX_POSITION, corr.score, {}, {}
     found = use_point(ctx.backend("segment"), use_image, tuple(fun["box"]), tuple(fun["target_box"]), ctx.params.erode_px)

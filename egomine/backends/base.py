@@ -7,7 +7,7 @@ Images are ``uint8`` BGR arrays ``HxWx3`` (OpenCV order) in source-frame pixels;
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -82,6 +82,31 @@ class Correspondence(Protocol):
     score: float  # the support of the correspondence as a whole in [0, 1]; a mapped point's may be lower
 
     def map(self, src_point: Point) -> CorrespondResult: ...
+
+
+@dataclass
+class PointwiseCorrespondence:
+    """A corresponder that only answers points (``match_point``, as third-party backends written
+    before ``correspondence`` do): every point is matched on its own, and there is always evidence."""
+
+    backend: Any
+    src_image: np.ndarray
+    src_box: Box
+    dst_image: np.ndarray
+    dst_box: Box
+    evidence: bool = True
+    score: float = 1.0
+
+    def map(self, src_point: Point) -> CorrespondResult:
+        return self.backend.match_point(self.src_image, self.src_box, src_point, self.dst_image, self.dst_box)
+
+
+def correspondence_of(backend: Any, src_image: np.ndarray, src_box: Box, dst_image: np.ndarray,
+                      dst_box: Box) -> Correspondence:
+    """``backend.correspondence(...)``, or a ``PointwiseCorrespondence`` over its ``match_point``."""
+    if hasattr(backend, "correspondence"):
+        return backend.correspondence(src_image, src_box, dst_image, dst_box)
+    return PointwiseCorrespondence(backend, src_image, src_box, dst_image, dst_box)
 
 
 @runtime_checkable

@@ -109,6 +109,17 @@ def test_a_use_point_matched_in_the_image_is_kept_and_inset():
     assert seg.calls == 2 and list(out["use_point"]) == [46.0, 13.0] and set(out["_blobs"]) == {"tool_mask", "target_mask"}
 
 
+def test_a_corresponder_with_only_match_point_still_carries_the_use_point():
+    # A third-party backend written before Corresponder.correspondence: every point is matched.
+    from types import SimpleNamespace
+
+    from egomine.backends.base import CorrespondResult, correspondence_of
+
+    old = SimpleNamespace(match_point=lambda si, sb, p, di, db: CorrespondResult((p[0] + 100.0, p[1]), 0.7, "nn"))
+    corr = correspondence_of(old, np.zeros((4, 4, 3), np.uint8), (0, 0, 3, 3), np.zeros((4, 4, 3), np.uint8), (0, 0, 3, 3))
+    assert corr.evidence and corr.map((1.0, 2.0)).point == (101.0, 2.0)
+
+
 def test_empty_use_view_masks_fall_back_to_the_far_end():
     out = _correspond("affine", (185.0, 30.0), _Segmenter(empty=True))
     assert out["method"] == "farthest_unmatched(no_use_mask)" and 140 <= out["point"][0] < 190
