@@ -10,6 +10,7 @@ meets its object; ``contact_source`` says which path was taken.
 
 from __future__ import annotations
 
+from egomine.backends.base import predict_coarse
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import mask_to_png
 from egomine.mining import dets
@@ -57,7 +58,7 @@ def run(ctx) -> Outcome:
     image = ctx.dataset.frames(ctx.item.data["video_id"]).read(d.frame)
     seg = ctx.backend("segment")
     seg.set_image(image)
-    hand_seg = seg.predict(box=hand.box, multimask=True, coarse=True)
+    hand_seg = predict_coarse(seg, box=hand.box, multimask=True)  # a hand: no 3-5 px parts to keep
     overlap = overlap_box(hand.box, obj.box, p.overlap_margin_px, det["size"])
     points, path, numbers = contact_points(hand_seg.mask, overlap, n_sample=p.n_sample, n_keep=p.n_keep,
                                            min_points=p.min_contour_points)

@@ -6,6 +6,7 @@ Images are ``uint8`` BGR arrays ``HxWx3`` (OpenCV order) in source-frame pixels;
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -56,6 +57,14 @@ class Segmenter(Protocol):
         mask_prior: np.ndarray | None = None,  # bool HxW: the object is known to lie here
         coarse: bool = False,  # no parts a few pixels wide to keep (a hand, not a tool): may cost less
     ) -> SegmentResult: ...
+
+
+def predict_coarse(seg: Any, **prompt: Any) -> SegmentResult:
+    """``seg.predict(**prompt, coarse=True)``, or without ``coarse`` for a third-party segmenter written
+    before the keyword existed (it then costs what a fine region costs)."""
+    params = inspect.signature(seg.predict).parameters
+    takes = "coarse" in params or any(v.kind is inspect.Parameter.VAR_KEYWORD for v in params.values())
+    return seg.predict(**prompt, coarse=True) if takes else seg.predict(**prompt)
 
 
 # A corresponder's answer with no image evidence behind it: the point at the same relative place in

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from egomine.backends import BackendSpec, available, create, identity
-from egomine.backends.base import Corresponder, DepthEstimator, Segmenter
+from egomine.backends.base import Corresponder, DepthEstimator, Segmenter, predict_coarse
 from egomine.backends.correspond.classical import normalised_position
 from egomine.geometry.masks import mask_box, mask_iou
 from tests.geometry.synthetic import draw_tool
@@ -65,6 +65,13 @@ def test_a_coarse_region_is_segmented_on_a_smaller_crop_and_keeps_its_outline():
     fine, coarse = seg.predict(box=box), seg.predict(box=box, coarse=True)
     assert mask_iou(fine.mask, hand > 0) >= 0.9 and mask_iou(coarse.mask, hand > 0) >= 0.9
     assert coarse.mask[110, 186:188].all()  # a finger is kept
+    assert np.array_equal(predict_coarse(seg, box=box).mask, coarse.mask)
+
+    class OldSegmenter:  # a third-party backend written before the keyword
+        def predict(self, points=None, labels=None, box=None, multimask=True, mask_prior=None):
+            return fine
+
+    assert predict_coarse(OldSegmenter(), box=box) is fine
 
 
 def test_correspond_known_affine(tool):
