@@ -19,8 +19,15 @@ import numpy as np
 from egomine.backends.base import BOX_POSITION, correspondence_of
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import mask_to_png, png_to_mask
-from egomine.geometry.sampling import far_end_point, snap_into_mask
-from egomine.mining.functional import FAR_FRAC, far_end_method, inset_toward, is_far_end, too_near_grasp
+from egomine.geometry.sampling import snap_into_mask
+from egomine.mining.functional import (
+    FAR_FRAC,
+    far_end_method,
+    far_end_of,
+    inset_toward,
+    is_far_end,
+    too_near_grasp,
+)
 from egomine.mining.tooluse import use_point
 
 NAME = "correspond"
@@ -50,11 +57,11 @@ def run(ctx) -> Outcome:
     if point is None and not len(grasp):
         return skip("no_use_point", method=method)
     if point is None or (len(grasp) and method == BOX_POSITION and not ctx.params.box_position):
-        point, method, score = _far_end(pre, grasp, ctx.params.far_frac), far_end_method("unmatched", method), score
+        point, method, score = far_end_of(pre, ctx.params.far_frac), far_end_method("unmatched", method), score
     elif method != "same_frame" and len(grasp) and too_near_grasp(point, grasp, mask, ctx.params.min_separation_frac):
         # A cross-clip match near the grasp points contradicts the tool's layout: the same far-end
         # point as the functional stage's fallback (the middle of the far end) instead.
-        point, method, score = _far_end(pre, grasp, ctx.params.far_frac), far_end_method("guard", method), min(score, 0.5)
+        point, method, score = far_end_of(pre, ctx.params.far_frac), far_end_method("guard", method), min(score, 0.5)
     # A matched point sits on the functional part's outline: moved in toward the grasp points. A
     # far-end point (take frame, or the guard's) is already inside.
     inset = np.asarray(point, np.float64)
@@ -86,7 +93,3 @@ def _carried_use_point(ctx, fun: dict, pre: dict, need: bool):
     res = corr.map(found.point)
     return res.point, res.method, res.score, blobs, data
 
-
-def _far_end(pre, grasp: np.ndarray, far_frac: float):
-    """The functional stage's fallback point (the middle of the far end, on the object's own colours)."""
-    return far_end_point(png_to_mask(pre.blob("object_solid")), grasp, far_frac)

@@ -9,12 +9,8 @@ points inside the functional part at the extreme, 87 % at the middle).
 
 from __future__ import annotations
 
-import numpy as np
-
 from egomine.engine.outcome import Outcome, ok
-from egomine.geometry.masks import png_to_mask
-from egomine.geometry.sampling import far_end_point
-from egomine.mining.functional import FAR_FRAC
+from egomine.mining.functional import FAR_FRAC, far_end_of
 
 NAME = "functional"
 VERSION = 4
@@ -31,8 +27,7 @@ def run(ctx) -> Outcome:
         # The point itself is taken in the use view by ``correspond``, once it knows it can carry it.
         return ok({"path": "tooluse", "frame": use.data["precontact_frame"], "window": "use",
                    "box": use.data["tool_box"], "target_box": use.data["target_box"]})
-    solid = png_to_mask(pre.blob("object_solid"))  # the object on its own colours (precontact)
-    point = far_end_point(solid, np.asarray(pre.data["grasp_points"], np.float64), ctx.params.far_frac)
+    point = far_end_of(pre, ctx.params.far_frac)
     return ok({"path": "farthest", "frame": pre.data["precontact_frame"], "window": "take", "point": point,
                "box": pre.data["object_box"], "tooluse_reason": use.record.reason},
               tooluse_reason=use.record.reason)

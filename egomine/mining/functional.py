@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from egomine.geometry.sampling import farthest_mask_point
+from egomine.geometry.masks import png_to_mask
+from egomine.geometry.sampling import far_end_point, farthest_mask_point
 
 
 def far_end_method(why: str, method: str) -> str:
@@ -29,6 +30,14 @@ def is_far_end(method: str | None) -> bool:
 # The far end: object pixels beyond this share of the farthest distance from the grasp points
 # (egomine.geometry.sampling.far_end_point), the same in the functional and correspond stages.
 FAR_FRAC = 0.3
+
+
+def far_end_of(pre, far_frac: float = FAR_FRAC) -> tuple[float, float]:
+    """The far end of a precontact result ``pre`` (its ``data`` and ``blob``): the middle of the object's
+    far end from its grasp points, on the object's own colours (``object_solid``). The functional
+    stage's fallback and the point the correspond stage puts in place of one it cannot carry."""
+    grasp = np.asarray(pre.data["grasp_points"], np.float64)
+    return far_end_point(png_to_mask(pre.blob("object_solid")), grasp, far_frac)
 
 
 def too_near_grasp(point: np.ndarray, grasp: np.ndarray, mask: np.ndarray, min_separation_frac: float) -> bool:
