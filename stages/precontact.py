@@ -24,12 +24,12 @@ from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, hand_track
 from egomine.mining.contact import grasp_points
 from egomine.mining.plate import object_mask, plate_config
-from egomine.mining.precontact import RegionFeatures, homography_config
+from egomine.mining.precontact import RegionFeatures, fused_box, homography_config, projected_box
 from egomine.mining.views import candidate_pools, gather_views, select_view, view_numbers
 from egomine.types import box_area
 
 NAME = "precontact"
-VERSION = 14
+VERSION = 15
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -61,6 +61,8 @@ PARAMS = {
     "chain_max_s": 1.0,  # cross-check against a chain of estimates up to this gap (seconds)
     "chain_links": 2,  # the chain has at most this many links, evenly spaced (bench: 4 is no better)
     "max_chain_disagreement_px": 4.0,
+    # The object box: the median of the carried contact box and the boxes detected this near in time
+    "box_fuse_s": 0.1,
     "snap_erode_px": 2,
     # Grasp points moved to the deepest object pixel this near: the middle of a 3-5 px handle, not its
     # blurred edge (bench, grasp points in the graspable part: hard 86.8 -> 89.6, wild 71.9 -> 74.1 %)
@@ -113,7 +115,8 @@ def run(ctx) -> Outcome:
         reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
         return skip(reason, candidates=len(pools.loose), clear_candidates=len(pools.strict), tried=len(first),
                     **{f"rejected_{k}": v for k, v in rejected.items()})
-    f, box_p, H = chosen.frame, chosen.box, np.linalg.inv(chosen.H_to_contact)
+    f, H = chosen.frame, np.linalg.inv(chosen.H_to_contact)
+    box_p, boxes_fused = fused_box(frames, f, cf, projected_box(H, box_c), round(p.box_fuse_s * rate))
     reg = next(r for r in regs if r.view is chosen)
     est, pa, pb = reg.estimate, reg.matches_contact, reg.matches_view  # the inlier matches, for QA
     img_p = feats.image(f)
@@ -137,7 +140,7 @@ def run(ctx) -> Outcome:
         "view_choice": why, "view_path": path,
     }
     numbers = view_numbers(reg, rows, views, p.min_agreement)
-    numbers.update(frames_back=cf - f, candidates=len(pools.loose), clear_candidates=len(pools.strict), points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
+    numbers.update(frames_back=cf - f, boxes_fused=boxes_fused, candidates=len(pools.loose), clear_candidates=len(pools.strict), points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
                    object_box_fill=float(obj_mask.sum()) / max(1.0, box_area(box_p)),
                    grasp_from_cover=int(grasp_source != "snapped_contour"),
                    annotated_candidates=sum(c[0] in annotated for c in pools.loose), annotated_precontact=int(f in annotated),

@@ -18,6 +18,7 @@ from egomine.mining.precontact import (
     candidate_frames,
     chain_disagreement_px,
     chain_frames,
+    fused_box,
     homography_config,
     masked_homography,
     projected_box,
@@ -25,7 +26,7 @@ from egomine.mining.precontact import (
     spread,
     union_box,
 )
-from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection
+from egomine.types import FrameDetections, HandDetection, HandSide, HandState, ObjectDetection, box_iou
 
 SIZE = (456, 256)
 TOOL = (200.0, 110.0, 260.0, 130.0)
@@ -102,6 +103,26 @@ def test_spread_keeps_the_nearest_candidates_at_least_min_gap_apart():
     assert [f for f, _ in spread(cands, k=10, min_gap=3)] == [99, 95, 90, 80]
     assert spread(cands, k=2, min_gap=1) == cands[:2]
     assert spread([], 3, 3) == []
+
+
+def test_the_fused_box_of_a_still_object_is_nearer_the_truth_than_its_jittered_detections():
+    rng = np.random.default_rng(3)
+    truth = np.array([200.0, 100.0, 220.0, 160.0])  # a thin handle: a few px of jitter is a third of its width
+    frames, single = {}, []
+    for f in range(90, 110):
+        jittered = tuple(truth + rng.normal(0.0, 3.0, 4))
+        other = ObjectDetection((300.0, 40.0, 360.0, 90.0), 0.9)  # another object: never an estimate
+        frames[f] = FrameDetections(f, [], [other, ObjectDetection(jittered, 0.9)])
+        single.append(box_iou(jittered, tuple(truth)))
+    carried = tuple(truth + np.array([4.0, -3.0, 5.0, 4.0]))
+    fused, n = fused_box(frames, 100, 105, carried, radius=6)
+    assert n == 1 + 11  # the carried box and frames 94..104 (the contact frame 105 and later excluded)
+    assert box_iou(fused, tuple(truth)) > max(np.median(single), box_iou(carried, tuple(truth))) + 0.05
+    # Radius 0: the carried box and the one detected in the frame itself, halfway between them.
+    own = frames[100].objects[1].box
+    assert fused_box(frames, 100, 105, carried, radius=0)[0] == pytest.approx(tuple((np.add(carried, own)) / 2))
+    # No detection near enough in time: the carried box alone.
+    assert fused_box({}, 100, 105, carried, radius=6) == (carried, 1)
 
 
 def test_union_and_projected_boxes():
