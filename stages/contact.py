@@ -17,9 +17,10 @@ from egomine.mining import dets
 from egomine.mining.contact import contact_points
 from egomine.mining.contactframe import first_contact, overlap_box
 from egomine.mining.critical import annotated_contact
+from egomine.types import box_intersection
 
 NAME = "contact"
-VERSION = 5
+VERSION = 6
 INPUTS = ("detect",)
 BACKENDS = ("segment",)
 PARAMS = {
@@ -30,6 +31,9 @@ PARAMS = {
     "n_sample": 20,  # farthest-point samples on the contour (seed)
     "n_keep": 5,  # of which the nearest to the overlap centre are kept (seed)
     "min_contour_points": 3,
+    # The object box: the median of its detection here and those matching it this long before (the
+    # object lies still until taken; each detection jitters on its own)
+    "box_fuse_s": 0.1,
     "persist_s": 0.1,  # the contact state must hold in most detected frames this long after the contact frame
 }
 
@@ -55,20 +59,23 @@ def run(ctx) -> Outcome:
     if found is None:
         return skip("no_contact_frame", frames_searched=len(search), side=int(side), **votes)
     d, hand, obj = found.frame, found.hand, found.object
+    obj_box, boxes_fused = dets.fused_box(frames, d.frame, d.frame, obj.box, round(p.box_fuse_s * det["frame_rate"]))
     image = ctx.dataset.frames(ctx.item.data["video_id"]).read(d.frame)
     seg = ctx.backend("segment")
     seg.set_image(image)
     hand_seg = predict_coarse(seg, box=hand.box, multimask=True)  # a hand: no 3-5 px parts to keep
-    overlap = overlap_box(hand.box, obj.box, p.overlap_margin_px, det["size"])
+    if box_intersection(dets.expand_box(hand.box, p.overlap_margin_px), obj_box) is None:
+        obj_box = obj.box  # the hand met the box detected here: that box is where it touches
+    overlap = overlap_box(hand.box, obj_box, p.overlap_margin_px, det["size"])
     points, path, numbers = contact_points(hand_seg.mask, overlap, n_sample=p.n_sample, n_keep=p.n_keep,
                                            min_points=p.min_contour_points)
     data = {
         "contact_frame": d.frame, "side": int(side), "hand_box": hand.box, "hand_state": int(hand.state),
-        "object_box": obj.box, "object_score": obj.score, "overlap_box": overlap,
+        "object_box": obj_box, "object_score": obj.score, "overlap_box": overlap,
         "contact_points": points, "points_path": path, "hand_mask_score": hand_seg.score,
         "contact_source": "fho" if annotated is not None else "detections",
     }
     return ok(data, {"hand_mask": mask_to_png(hand_seg.mask)}, frame_offset=d.frame - start,
               hand_mask_area=int(hand_seg.mask.sum()), points=len(points), annotated_contact=int(annotated is not None),
-              flickers_skipped=flickers,
+              flickers_skipped=flickers, boxes_fused=boxes_fused,
               **numbers, **votes)

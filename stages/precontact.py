@@ -24,7 +24,7 @@ from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, hand_track
 from egomine.mining.contact import grasp_points
 from egomine.mining.plate import object_mask, plate_config
-from egomine.mining.precontact import RegionFeatures, fused_box, homography_config, projected_box
+from egomine.mining.precontact import RegionFeatures, homography_config, projected_box
 from egomine.mining.views import candidate_pools, gather_views, select_view, view_numbers
 from egomine.types import box_area
 
@@ -116,7 +116,7 @@ def run(ctx) -> Outcome:
         return skip(reason, candidates=len(pools.loose), clear_candidates=len(pools.strict), tried=len(first),
                     **{f"rejected_{k}": v for k, v in rejected.items()})
     f, H = chosen.frame, np.linalg.inv(chosen.H_to_contact)
-    box_p, boxes_fused = fused_box(frames, f, cf, projected_box(H, box_c), round(p.box_fuse_s * rate))
+    box_p, boxes_fused = dets.fused_box(frames, f, cf, projected_box(H, box_c), round(p.box_fuse_s * rate))
     reg = next(r for r in regs if r.view is chosen)
     est, pa, pb = reg.estimate, reg.matches_contact, reg.matches_view  # the inlier matches, for QA
     img_p = feats.image(f)

@@ -21,6 +21,7 @@ from egomine.types import (
     ObjectDetection,
     box_area,
     box_intersection,
+    box_iou,
 )
 
 if TYPE_CHECKING:
@@ -192,3 +193,23 @@ def feature_mask(shape: tuple[int, int], exclude: Iterable[Box], margin_px: floa
         x1, y1, x2, y2 = (int(round(v)) for v in expand_box(b, margin_px))
         mask[max(0, y1):max(0, y2 + 1), max(0, x1):max(0, x2 + 1)] = False
     return mask
+
+
+def fused_box(frames: dict[int, FrameDetections], f: int, contact_frame: int, carried: Box, radius: int,
+              min_iou: float = 0.3) -> tuple[Box, int]:
+    """The object's box in frame ``f`` as the per-side median of ``carried`` (the contact box carried
+    there, or the box detected in ``f`` itself) and the detections matching it in the frames within
+    ``radius`` of ``f`` and before ``contact_frame``. The object
+    lies still until the hand takes it, so these are estimates of one box, each jittered on its own
+    (a detector's corners move a few pixels from frame to frame; on a 5 px handle that is half the
+    box). Returns (box, how many estimates)."""
+    boxes = [carried]
+    for q in range(f - radius, min(f + radius + 1, contact_frame)):
+        d = frames.get(q)
+        if d is None or not d.objects:
+            continue
+        best = max(d.objects, key=lambda o: box_iou(o.box, carried))
+        if box_iou(best.box, carried) >= min_iou:
+            boxes.append(best.box)
+    med = np.median(np.asarray(boxes, np.float64), axis=0)
+    return (float(med[0]), float(med[1]), float(med[2]), float(med[3])), len(boxes)

@@ -225,25 +225,6 @@ def chain_disagreement_px(H_direct: np.ndarray, H_chain: np.ndarray | None, box:
     return float("inf") if H_chain is None else homography_error_px(H_direct, H_chain, box)
 
 
-def fused_box(frames: dict[int, FrameDetections], f: int, contact_frame: int, carried: Box, radius: int,
-              min_iou: float = 0.3) -> tuple[Box, int]:
-    """The object's box in frame ``f`` as the per-side median of the contact box carried there and
-    the detections matching it in the frames within ``radius`` of ``f`` (before contact). The object
-    lies still until the hand takes it, so these are estimates of one box, each jittered on its own
-    (a detector's corners move a few pixels from frame to frame; on a 5 px handle that is half the
-    box). Returns (box, how many estimates)."""
-    boxes = [carried]
-    for q in range(f - radius, min(f + radius + 1, contact_frame)):
-        d = frames.get(q)
-        if d is None or not d.objects:
-            continue
-        best = max(d.objects, key=lambda o: box_iou(o.box, carried))
-        if box_iou(best.box, carried) >= min_iou:
-            boxes.append(best.box)
-    med = np.median(np.asarray(boxes, np.float64), axis=0)
-    return (float(med[0]), float(med[1]), float(med[2]), float(med[3])), len(boxes)
-
-
 def box_match_iou(H: np.ndarray, contact_box: Box, candidate_box: Box) -> float:
     """IoU of the contact box carried into the candidate frame with the candidate's box."""
     return box_iou(projected_box(H, contact_box), candidate_box)

@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "5cfa63275a69e1d80486790ae284e0e8c64bc91a8b49bf675f6107b0c1382648"  # precontact v15 (the object box a median over neighbouring frames), quality VERSION 11 (refit), contact v5 (hand on a coarse crop), tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, shard v4
+PINNED = "ce4f788b5b6b120e47852b4904f5baf3d006d0db95fcd0b374dd1fdefd091b6a"  # contact v6 / precontact v15 (the object box a median over neighbouring frames), quality VERSION 11 (refit), tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, shard v4
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

@@ -11,6 +11,7 @@ import pytest
 
 from egomine.geometry.homography import HomographyLimits, homography_error_px
 from egomine.mining.cleanview import arm_polygon
+from egomine.mining.dets import fused_box
 from egomine.mining.precontact import (
     HomographyConfig,
     RegionFeatures,
@@ -18,7 +19,6 @@ from egomine.mining.precontact import (
     candidate_frames,
     chain_disagreement_px,
     chain_frames,
-    fused_box,
     homography_config,
     masked_homography,
     projected_box,
