@@ -79,6 +79,7 @@ CALIBRATION_VERSIONS = {
     "842a3cdd8b6acb4e": 9,  # the same set, unmatched use points at the far end (correspond v8)
     "1f1d124dc5aad14b": 10,  # the mask-spans-its-box factor, fitted on 10 x 4 a preset (113 samples)
     "2a80bd4285273804": 11,  # the same set, mined with the hand on a coarse crop (contact v5) and correspond v9
+    "36d05b979754e64a": 12,  # the same set, mined with the object boxes fused over frames (contact v6, precontact v15)
 }
 
 
