@@ -20,7 +20,7 @@ from egomine.mining.critical import annotated_contact
 from egomine.types import box_intersection
 
 NAME = "contact"
-VERSION = 6
+VERSION = 7
 INPUTS = ("detect",)
 BACKENDS = ("segment",)
 PARAMS = {
@@ -34,7 +34,10 @@ PARAMS = {
     # The object box: the median of its detection here and those matching it this long before (the
     # object lies still until taken; each detection jitters on its own)
     "box_fuse_s": 0.1,
-    "persist_s": 0.1,  # the contact state must hold in most detected frames this long after the contact frame
+    "persist_s": 0.1,
+    # The offset's end must lie in the contact object's box grown by this share of its longer side
+    # (where the tool's detection is missing, the offset rule's nearest centre is another object's)
+    "offset_tolerance": 0.5,  # the contact state must hold in most detected frames this long after the contact frame
 }
 
 
@@ -55,7 +58,8 @@ def run(ctx) -> Outcome:
     # A contact state that the following frames do not keep is detector flicker, not the take; an
     # annotated contact frame is human-checked and taken as it is.
     found, flickers = first_contact(search, side, persist=max(1, round(p.persist_s * det["frame_rate"])),
-                                    margin_px=p.overlap_margin_px, check_flicker=annotated is None)
+                                    margin_px=p.overlap_margin_px, check_flicker=annotated is None,
+                                    offset_tolerance=None if annotated is not None else p.offset_tolerance)
     if found is None:
         return skip("no_contact_frame", frames_searched=len(search), side=int(side), **votes)
     d, hand, obj = found.frame, found.hand, found.object

@@ -91,6 +91,7 @@ PARAM_RANGES: dict[str, Range] = {
     "precontact.region_scale": POSITIVE,
     "precontact.box_fuse_s": NONNEG,
     "contact.box_fuse_s": NONNEG,
+    "contact.offset_tolerance": NONNEG,
     "precontact.min_inliers": Range(4),
     "precontact.max_reproj_px": POSITIVE,
     "precontact.max_scale_change": AT_LEAST_1,

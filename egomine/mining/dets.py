@@ -20,6 +20,7 @@ from egomine.types import (
     HandState,
     ObjectDetection,
     box_area,
+    box_centre,
     box_intersection,
     box_iou,
 )
@@ -140,14 +141,23 @@ def overlap_fraction(a: Box, b: Box) -> float:
 
 
 def contact_object(hand: HandDetection, objects: Sequence[ObjectDetection],
-                   margin_px: float = 0.0) -> ObjectDetection | None:
+                   margin_px: float = 0.0, offset_tolerance: float | None = None) -> ObjectDetection | None:
     """The hand's object by the detector's offset rule, if its box meets the hand box grown by
     ``margin_px`` (box jitter of a pixel or two must not lose a real contact). Never another
-    object that merely overlaps: that would mine a neighbour of the tool."""
+    object that merely overlaps: that would mine a neighbour of the tool. With ``offset_tolerance``,
+    the offset's end must also lie in the object's box grown by that share of its longer side: the
+    offset points at its object's centre, and where the tool's own detection is missing in a frame
+    the nearest remaining centre is another object's (a sponge or a bowl beside it)."""
     obj = hand_object(hand, objects)
-    if obj is not None and box_intersection(expand_box(hand.box, margin_px), obj.box) is not None:
-        return obj
-    return None
+    if obj is None or box_intersection(expand_box(hand.box, margin_px), obj.box) is None:
+        return None
+    if offset_tolerance is not None:
+        cx, cy = box_centre(hand.box)
+        px, py = cx + hand.offset[0], cy + hand.offset[1]
+        x1, y1, x2, y2 = expand_box(obj.box, offset_tolerance * max(obj.box[2] - obj.box[0], obj.box[3] - obj.box[1]))
+        if not (x1 <= px <= x2 and y1 <= py <= y2):
+            return None
+    return obj
 
 
 def vote_active_side(frames: Iterable[FrameDetections], portable_weight: float,

@@ -50,3 +50,29 @@ def test_the_overlap_box_grows_the_hand_before_and_the_result_after_inside_the_f
     # A hand that only touches the tool's edge still overlaps it through the margin.
     assert overlap_box((80.0, 95.0, 100.0, 125.0), TOOL, 4.0, (456, 256)) == (96.0, 96.0, 108.0, 124.0)
     assert overlap_box((0.0, 0.0, 20.0, 20.0), (0.0, 0.0, 10.0, 10.0), 4.0, (456, 256)) == (0.0, 0.0, 14.0, 14.0)
+
+
+def test_a_frame_whose_tool_detection_is_missing_is_not_the_contact_with_the_object_beside_it():
+    # Frame 10: the hand takes the tool, but only the sponge beside it is detected; the offset rule's
+    # nearest centre is then the sponge, which the hand box also meets. Frame 11 detects the tool.
+    sponge = (60.0, 118.0, 92.0, 140.0)
+    search = [_frame(10, P, objects=(sponge,)), _frame(11, P, objects=(sponge, TOOL)), _frame(12, P)]
+    old, _ = first_contact(search, HandSide.RIGHT, persist=2, margin_px=2.0, check_flicker=False)
+    assert old.frame.frame == 10 and old.object.box == sponge  # the offset rule alone mines the sponge
+    # The offset's end lies far outside the sponge's box ...
+    found, _ = first_contact(search, HandSide.RIGHT, persist=2, margin_px=2.0, check_flicker=False,
+                             offset_tolerance=0.5)
+    assert found.frame.frame == 11 and found.object.box == TOOL
+    # ... and the following frames' offsets point at the tool, not at the sponge.
+    found, flickers = first_contact(search, HandSide.RIGHT, persist=2, margin_px=2.0)
+    assert found.frame.frame == 11 and found.object.box == TOOL and flickers == 1
+
+
+def test_an_object_the_following_frames_do_not_keep_pointing_at_is_passed_over_even_near_the_offset():
+    # A big board whose box holds the offset's end: no tolerance refuses it, the following frames do.
+    board = (60.0, 90.0, 125.0, 150.0)
+    search = [_frame(10, P, objects=(board,)), _frame(11, P, objects=(board, TOOL)), _frame(12, P, objects=(board, TOOL))]
+    found, flickers = first_contact(search, HandSide.RIGHT, persist=2, margin_px=2.0, offset_tolerance=0.5)
+    assert found.frame.frame == 11 and found.object.box == TOOL and flickers == 1
+    kept = [_frame(10, P), _frame(11, P), _frame(12, P, objects=())]  # the tool kept; a frame without objects
+    assert first_contact(kept, HandSide.RIGHT, persist=2, margin_px=2.0)[0].frame.frame == 10

@@ -67,6 +67,11 @@ def test_the_contact_object_is_the_offset_rule_object_never_a_merely_overlapping
     far = _hand((0.0, 0.0, 20.0, 20.0), HandState.PORTABLE_OBJECT, offset=(100.0, 100.0))
     assert dets.contact_object(far, [tool], margin_px=4.0) is None  # the offset's object does not meet the hand
     assert dets.contact_object(_hand((70.0, 95.0, 99.0, 125.0)), [tool], 10.0) is None  # no contact state
+    # The tool's detection missing: the neighbour is nearest the offset's end, which lies 24 px
+    # beyond its box (35 px wide): kept without a tolerance, refused at half its longer side.
+    assert dets.contact_object(hand, [neighbour], margin_px=2.0) is neighbour
+    assert dets.contact_object(hand, [neighbour], margin_px=2.0, offset_tolerance=0.5) is None
+    assert dets.contact_object(hand, [neighbour, tool], margin_px=2.0, offset_tolerance=0.5) is tool
 
 
 def test_the_active_side_is_voted_portable_over_stationary_and_ties_go_right():
