@@ -24,7 +24,7 @@ from egomine.quality.evidence import (
 from egomine.types import box_area, box_intersection
 
 NAME = "quality"
-VERSION = 12
+VERSION = 13
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {

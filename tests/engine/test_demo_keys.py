@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "9773ad774eff8c15bac889e77ceba232f300e11c5a03f1fd4791388831c107bf"  # contact v7 (the offset must point into its object) / v6 and precontact v15 (the object box a median over neighbouring frames), quality VERSION 12 (refit), tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, shard v4
+PINNED = "db95af23345602ae014fbfdec9cdfb2abf7068414a771ccb409da828dbc17e0b"  # contact v7 (the offset must point into its object) / v6 and precontact v15 (the object box a median over neighbouring frames), quality VERSION 13 (refit), tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, shard v4
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

@@ -80,6 +80,7 @@ CALIBRATION_VERSIONS = {
     "1f1d124dc5aad14b": 10,  # the mask-spans-its-box factor, fitted on 10 x 4 a preset (113 samples)
     "2a80bd4285273804": 11,  # the same set, mined with the hand on a coarse crop (contact v5) and correspond v9
     "36d05b979754e64a": 12,  # the same set, mined with the object boxes fused over frames (contact v6, precontact v15)
+    "f2f25770476a6660": 13,  # the same set, mined with the contact object the offsets keep pointing at (contact v7)
 }
 
 
