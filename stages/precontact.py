@@ -22,14 +22,14 @@ from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.geometry.segmentation import object_coloured
 from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, hand_track
-from egomine.mining.contact import grasp_points
+from egomine.mining.contact import grasp_points, grip_region
 from egomine.mining.plate import object_mask, plate_config
 from egomine.mining.precontact import RegionFeatures, homography_config, projected_box
 from egomine.mining.views import candidate_pools, gather_views, select_view, view_numbers
 from egomine.types import box_area
 
 NAME = "precontact"
-VERSION = 15
+VERSION = 16
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -67,6 +67,12 @@ PARAMS = {
     # Grasp points moved to the deepest object pixel this near: the middle of a 3-5 px handle, not its
     # blurred edge (bench, grasp points in the graspable part: hard 86.8 -> 89.6, wild 71.9 -> 74.1 %)
     "grasp_centre_px": 2,
+    # ... and not in holes the object's own colours enclose (egomine.mining.contact.grip_region; its
+    # colours from pixels this far (Lab) from the surroundings' main colours; 0: off): a cup handle's
+    # hole (bench, grasp points in the graspable part: wild 72.6 -> 73.5 %, easy 98.8 -> 99.2, hard
+    # unchanged; all its holes' pixels, not only enclosed ones: wild 74.8, but a knife whose handle
+    # is coloured like the table lost its points)
+    "grip_clear_tau": 10.0,
     "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
     # Object mask seeded by the footprint the object leaves (egomine.mining.plate); off: 0.21 of 0.47 CPU-s
     "plate": False,  # per interaction on wild, no sample median moved on easy or wild (hard: 1 of 50 worse)
@@ -127,8 +133,9 @@ def run(ctx) -> Outcome:
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
     solid = object_coloured(img_p, obj_mask)  # not the table seen through a ring handle; the blob is kept too
     # Where the fingers lie on the object at contact, seen here: the grasp (else contour points snapped in).
+    grip = grip_region(img_p, obj_mask, solid, p.grip_clear_tau)
     snapped, moved, grasp_source, covered_px = grasp_points(
-        solid, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H, grasp,
+        grip, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H, grasp,
         erode_px=p.snap_erode_px, min_frac=p.min_cover_frac, centre_px=p.grasp_centre_px)
     data = {
         "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": H, "object_box": box_p,
@@ -140,7 +147,7 @@ def run(ctx) -> Outcome:
         "view_choice": why, "view_path": path,
     }
     numbers = view_numbers(reg, rows, views, p.min_agreement)
-    numbers.update(frames_back=cf - f, boxes_fused=boxes_fused, candidates=len(pools.loose), clear_candidates=len(pools.strict), points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), **plate_numbers,
+    numbers.update(frames_back=cf - f, boxes_fused=boxes_fused, candidates=len(pools.loose), clear_candidates=len(pools.strict), points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), grip_area=int(grip.sum()), **plate_numbers,
                    object_box_fill=float(obj_mask.sum()) / max(1.0, box_area(box_p)),
                    grasp_from_cover=int(grasp_source != "snapped_contour"),
                    annotated_candidates=sum(c[0] in annotated for c in pools.loose), annotated_precontact=int(f in annotated),

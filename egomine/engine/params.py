@@ -90,6 +90,7 @@ PARAM_RANGES: dict[str, Range] = {
     "precontact.threshold_px": POSITIVE,
     "precontact.region_scale": POSITIVE,
     "precontact.box_fuse_s": NONNEG,
+    "precontact.grip_clear_tau": NONNEG,
     "contact.box_fuse_s": NONNEG,
     "contact.offset_tolerance": NONNEG,
     "precontact.min_inliers": Range(4),

@@ -31,7 +31,8 @@ UPSCALE_TO = 320  # small crops are upsampled (up to 3x) toward this longer side
 COARSE_UPSCALE_TO = 200
 _MAX_SIDE = 320
 _SPLIT_MAX_PIXELS = 40_000
-_PART_MIN_FRAC = 0.15  # a separate part kept beside the largest must have this share of its area
+_PART_MIN_FRAC = 0.15
+_CLEAR_MIN_SHARE = 0.15  # object_coloured(clear_tau): a surrounding colour counts from this share of the ring  # a separate part kept beside the largest must have this share of its area
 
 
 def _check_image(image: np.ndarray) -> np.ndarray:
@@ -259,11 +260,14 @@ def refine_boundary(
     return full
 
 
-def object_coloured(image: np.ndarray, mask: np.ndarray, k: int = 4, ring_px: int = 4) -> np.ndarray:
+def object_coloured(image: np.ndarray, mask: np.ndarray, k: int = 4, ring_px: int = 4,
+                    clear_tau: float = 0.0) -> np.ndarray:
     """The pixels of ``mask`` whose colour is nearer the mask's own colours than its surroundings'
     (``k`` Lab k-means centres each, from the mask and a ring ``ring_px`` wide just outside it): the
-    object without the table seen through it (between a fork's tines). The mask itself when either
-    has too few pixels or nothing would be left."""
+    object without the table seen through it (between a fork's tines). With ``clear_tau`` > 0 the
+    mask's colours come only from its pixels farther than that from every surrounding colour: a cup
+    handle's hole is a few dozen pixels of table inside the mask, and with them among the mask's own
+    colours it stays. The mask itself when either has too few pixels or nothing would be left."""
     image = _check_image(image)
     m = np.asarray(mask, bool)
     lab = cv2.cvtColor(image, cv2.COLOR_BGR2LAB).astype(np.float32)
@@ -273,8 +277,16 @@ def object_coloured(image: np.ndarray, mask: np.ndarray, k: int = 4, ring_px: in
         return m.copy()
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
     cv2.setRNGSeed(0)  # k-means++ draws from OpenCV's RNG
-    _, _, cf = cv2.kmeans(fg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
-    _, _, cb = cv2.kmeans(bg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
+    if clear_tau > 0:
+        _, labels, cb = cv2.kmeans(bg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
+        # Only the surroundings' main colours: a few of the object's own pixels in the ring (a blur
+        # halo, a rim the mask's edge cut) must not make that colour background.
+        share = np.bincount(labels.ravel(), minlength=k) / len(bg)
+        clear = fg[_nearest_centre(fg, cb[share >= _CLEAR_MIN_SHARE]) > clear_tau]
+        _, _, cf = cv2.kmeans(clear if len(clear) >= 4 * k else fg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
+    else:
+        _, _, cf = cv2.kmeans(fg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
+        _, _, cb = cv2.kmeans(bg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
     d_fg, d_bg = _nearest_centre(fg, cf), _nearest_centre(fg, cb)
     out = np.zeros_like(m)
     out[m] = d_fg < d_bg

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from egomine.geometry.masks import largest_contour
+from egomine.geometry.masks import fill_holes, largest_contour
 from egomine.geometry.sampling import (
     centre_on_part,
     farthest_point_sampling,
@@ -13,6 +13,7 @@ from egomine.geometry.sampling import (
     nearest_to,
     snap_into_mask,
 )
+from egomine.geometry.segmentation import object_coloured
 from egomine.mining.cleanview import wrist_point
 from egomine.types import Box, box_centre
 
@@ -112,6 +113,17 @@ def grasp_from_cover(solid: np.ndarray, hand_mask_contact: np.ndarray, hand_box:
             pts = grasp_points_in(region, projected, len(projected), erode_px).astype(np.float64)
             return pts, source, int(region.sum())
     return None, "none", 0
+
+
+def grip_region(image: np.ndarray, mask: np.ndarray, solid: np.ndarray, clear_tau: float) -> np.ndarray:
+    """Where the grasp points may lie: ``solid`` without the holes enclosed by the object's own
+    colours (``object_coloured`` with ``clear_tau``; 0: ``solid`` itself). A cup handle's loop
+    encloses table that GrabCut fills and the see-through test keeps (its colour is among the mask's);
+    a handle coloured like the table is not enclosed, and keeps its points."""
+    if clear_tau <= 0:
+        return solid
+    own = object_coloured(image, mask, clear_tau=clear_tau)
+    return solid & ~(fill_holes(own) & ~own)
 
 
 def grasp_points(solid: np.ndarray, hand_mask_contact: np.ndarray, hand_box: Box, H_contact_to_pre: np.ndarray,

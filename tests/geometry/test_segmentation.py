@@ -169,6 +169,34 @@ def test_object_coloured_drops_table_seen_between_tines():
     assert object_coloured(flat, np.zeros_like(mask)).sum() == 0
 
 
+def _cup_on_table():
+    """A dark cup body with a light rim and a light handle loop on a noisy table; the body and the
+    loop as masks, and the loop's hole (table seen through it)."""
+    rng = np.random.default_rng(0)
+    img = np.clip(np.full((120, 160, 3), (110, 140, 120)) + rng.normal(0, 4, (120, 160, 3)), 0, 255).astype(np.uint8)
+    body, light, hole = (np.zeros((120, 160), np.uint8) for _ in range(3))
+    cv2.circle(img, (70, 60), 28, (40, 40, 60), -1)
+    cv2.circle(body, (70, 60), 28, 1, -1)
+    for centre, r in (((70, 60), 28), ((106, 60), 9)):  # the rim and the handle loop
+        cv2.circle(img, centre, r, (200, 220, 230), 3)
+        cv2.circle(light, centre, r, 1, 3)
+    cv2.circle(hole, (106, 60), 6, 1, -1)
+    return img, body.astype(bool) & ~light.astype(bool), light.astype(bool), hole.astype(bool)
+
+
+def test_object_colours_from_pixels_unlike_the_surroundings_drop_a_handle_hole():
+    img, body, light, hole = _cup_on_table()
+    for radius, handle in ((31, 12), (29, 11)):  # the whole cup; a mask whose edge cuts the rim
+        mask = np.zeros((120, 160), np.uint8)
+        cv2.circle(mask, (70, 60), radius, 1, -1)
+        cv2.circle(mask, (106, 60), handle, 1, -1)  # GrabCut fills the loop's hole
+        mask = mask.astype(bool)
+        plain, clear = object_coloured(img, mask), object_coloured(img, mask, clear_tau=10.0)
+        assert plain[hole].mean() > 0.25  # the hole's table colour is among the mask's own colours
+        assert clear[hole].mean() < 0.05
+        assert clear[body].all() and clear[light].mean() >= plain[light].mean()  # nothing of the cup lost
+
+
 def test_ring_colours_keep_the_board_under_a_tool_out_of_a_loose_box():
     """A thin tool on a board that continues beyond a loose detector box: with the surroundings'
     colours as background at the start (ring_colour_tau), GrabCut keeps the tool, not the board."""

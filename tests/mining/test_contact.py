@@ -11,6 +11,7 @@ from egomine.mining.contact import (
     fingers_mask,
     grasp_from_cover,
     grasp_points_in,
+    grip_region,
     wrappable,
 )
 
@@ -89,3 +90,23 @@ def test_only_the_thin_parts_of_a_mask_can_be_wrapped():
     assert not thin[body.astype(bool)].any()  # the body, rim included: its interior is near
     assert not (thin & ~obj).any()
     assert not wrappable(obj, width_px=3.0).any()  # the loop is 4 px wide: nothing is thinner than 3 px
+
+
+def test_grasp_points_may_not_lie_in_a_handle_hole_but_may_on_a_handle_coloured_like_the_table():
+    rng = np.random.default_rng(0)
+    table = (110, 140, 120)
+    img = np.clip(np.full((100, 160, 3), table) + rng.normal(0, 4, (100, 160, 3)), 0, 255).astype(np.uint8)
+    cv2.rectangle(img, (40, 30), (90, 70), (40, 40, 60), -1)  # a dark body
+    cv2.circle(img, (105, 50), 9, (200, 220, 230), 3)  # a light loop, table seen through it
+    mask = np.zeros((100, 160), np.uint8)
+    cv2.rectangle(mask, (40, 30), (90, 70), 1, -1)
+    cv2.circle(mask, (105, 50), 11, 1, -1)  # GrabCut fills the hole
+    cv2.rectangle(mask, (10, 46), (40, 54), 1, -1)  # a stick coloured like the table at the other end
+    mask = mask.astype(bool)
+    hole, stick = np.zeros_like(mask), np.zeros_like(mask)
+    cv2.circle(hole.view(np.uint8), (105, 50), 6, 1, -1)
+    stick[46:55, 10:38] = True
+    grip = grip_region(img, mask, mask, clear_tau=10.0)
+    assert grip[hole].mean() < 0.05  # (a noisy pixel or two of it look like the loop)
+    assert grip[stick].all() and grip[30:71, 40:91].all()  # not enclosed: kept, as the body
+    assert (grip_region(img, mask, mask, clear_tau=0.0) == mask).all()  # off: the given region
