@@ -2,10 +2,12 @@
 
 The contact frame is the first frame from the narration start (minus a tolerance) where the
 active hand is in portable/stationary contact and overlaps its object's box, a contact state the
-next frames do not keep passed over as flicker (egomine.mining.contactframe); the active hand is
-the one with the most contact votes in the window (portable counts more than stationary). An
-annotated contact frame (Ego4D FHO, egomine.mining.critical) is taken instead where its hand
-meets its object; ``contact_source`` says which path was taken.
+next frames do not keep passed over as flicker, and so an object the hand's offset does not point
+into or the next frames' offsets do not keep pointing at (egomine.mining.contactframe). The object
+box is the median of its detections over the frames just before (egomine.mining.dets.fused_box).
+The active hand is the one with the most contact votes in the window (portable counts more than
+stationary). An annotated contact frame (Ego4D FHO, egomine.mining.critical) is taken instead where
+its hand meets its object; ``contact_source`` says which path was taken.
 """
 
 from __future__ import annotations
@@ -34,10 +36,10 @@ PARAMS = {
     # The object box: the median of its detection here and those matching it this long before (the
     # object lies still until taken; each detection jitters on its own)
     "box_fuse_s": 0.1,
-    "persist_s": 0.1,
+    "persist_s": 0.1,  # the contact state must hold in most detected frames this long after the contact frame
     # The offset's end must lie in the contact object's box grown by this share of its longer side
     # (where the tool's detection is missing, the offset rule's nearest centre is another object's)
-    "offset_tolerance": 0.5,  # the contact state must hold in most detected frames this long after the contact frame
+    "offset_tolerance": 0.5,
 }
 
 

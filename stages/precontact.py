@@ -7,9 +7,11 @@ Candidates are frames before contact where the active hand is not in contact and
 from hands and arms, checked against the limits and the box detected there; then pixels decide: the
 sharpest view whose object region agrees with a view at another moment, if a chain of estimates agrees
 (egomine.mining.views). Annotated pre-contact frames (Ego4D FHO) come first where they register. The
-object mask is its footprint against later views, else the segmenter's (egomine.mining.plate); the
-grasp points are where the fingers cover it (egomine.mining.contact). Every candidate's numbers are in
-the record (``candidates``)."""
+object box is the median of the carried contact box and the boxes detected around the view
+(egomine.mining.dets.fused_box); the object mask is its footprint against later views, else the
+segmenter's (egomine.mining.plate); the grasp points are where the fingers cover it, never in a hole
+the object's colours enclose (egomine.mining.contact). Every candidate's numbers are in the record
+(``candidates``)."""
 
 from __future__ import annotations
 
