@@ -31,8 +31,8 @@ UPSCALE_TO = 320  # small crops are upsampled (up to 3x) toward this longer side
 COARSE_UPSCALE_TO = 200
 _MAX_SIDE = 320
 _SPLIT_MAX_PIXELS = 40_000
-_PART_MIN_FRAC = 0.15
-_CLEAR_MIN_SHARE = 0.15  # object_coloured(clear_tau): a surrounding colour counts from this share of the ring  # a separate part kept beside the largest must have this share of its area
+_PART_MIN_FRAC = 0.15  # a separate part kept beside the largest must have this share of its area
+_CLEAR_MIN_SHARE = 0.15  # object_coloured(clear_tau): a surrounding colour counts from this share of the ring
 
 
 def _check_image(image: np.ndarray) -> np.ndarray:

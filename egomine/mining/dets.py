@@ -209,10 +209,11 @@ def fused_box(frames: dict[int, FrameDetections], f: int, contact_frame: int, ca
               min_iou: float = 0.3) -> tuple[Box, int]:
     """The object's box in frame ``f`` as the per-side median of ``carried`` (the contact box carried
     there, or the box detected in ``f`` itself) and the detections matching it in the frames within
-    ``radius`` of ``f`` and before ``contact_frame``. The object
-    lies still until the hand takes it, so these are estimates of one box, each jittered on its own
-    (a detector's corners move a few pixels from frame to frame; on a 5 px handle that is half the
-    box). Returns (box, how many estimates)."""
+    ``radius`` of ``f`` and before ``contact_frame``. The object lies still until the hand takes it,
+    so these are estimates of one box, each jittered on its own (a detector's corners move a few
+    pixels from frame to frame; on a 5 px handle that is half the box). The neighbours' boxes are not
+    registered to ``f``: the radius must stay short against camera motion (bench: 0.2 s is worse on
+    `hard` than 0.1 s, 0.05 s worse on `wild`). Returns (box, how many estimates)."""
     boxes = [carried]
     for q in range(f - radius, min(f + radius + 1, contact_frame)):
         d = frames.get(q)
