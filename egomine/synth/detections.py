@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +28,24 @@ def _jitter(box: Box, rng: np.random.Generator, sigma: float) -> Box:
     return (float(x1), float(y1), float(max(x2, x1 + 1)), float(max(y2, y1 + 1)))
 
 
+def _shifted(box: Box, offset: np.ndarray) -> Box:
+    """Box corners moved by ``offset`` px (x1, y1, x2, y2), kept ordered and inside the frame."""
+    b = np.asarray(box, np.float64) + offset
+    x1, x2 = np.clip(sorted((b[0], b[2])), 0, WIDTH)
+    y1, y2 = np.clip(sorted((b[1], b[3])), 0, HEIGHT)
+    return (float(x1), float(y1), float(max(x2, x1 + 1)), float(max(y2, y1 + 1)))
+
+
+def correlated_jitter(frames: list[int], rng: np.random.Generator, sigma: float, rho: float) -> dict[int, np.ndarray]:
+    """Per frame, corner offsets of an AR(1) series with spread ``sigma`` px and correlation ``rho``
+    from one frame to the next."""
+    out, prev = {}, rng.normal(0.0, sigma, 4)
+    for f in frames:
+        out[f] = prev
+        prev = rho * prev + np.sqrt(1.0 - rho * rho) * rng.normal(0.0, sigma, 4)
+    return out
+
+
 def _rescale(box: Box, rng: np.random.Generator, rel: float) -> Box:
     """Box grown or shrunk about its centre by N(0, rel) per axis (a detector's size error)."""
     cx, cy = box_centre(box)
@@ -45,10 +63,16 @@ class DetectionScript:
     missed: frozenset[int] = frozenset()
     flipped: frozenset[int] = frozenset()
     release_frame: int | None = None
+    # Correlated corner offsets per frame of the tool's and the target's boxes (``correlated_jitter``;
+    # empty: each frame's jitter drawn on its own).
+    tool_jitter: dict = field(default_factory=dict)
+    target_jitter: dict = field(default_factory=dict)
 
 
-def detection_script(p: Preset, rng: np.random.Generator, contact: int, release: int | None) -> DetectionScript:
-    """Runs of missed hands just before contact and of wrong states around take and release."""
+def detection_script(p: Preset, rng: np.random.Generator, contact: int, release: int | None,
+                     frames: list[int] | None = None) -> DetectionScript:
+    """Runs of missed hands just before contact and of wrong states around take and release, and
+    with ``p.jitter_correlation`` the tool's and the target's correlated box jitter over ``frames``."""
     missed: set[int] = set()
     flipped: set[int] = set()
     if rng.random() < p.dropout_run:
@@ -61,7 +85,11 @@ def detection_script(p: Preset, rng: np.random.Generator, contact: int, release:
             flipped.update(range(event - int(rng.integers(2, 5)), event))
         if rng.random() < p.state_runs / 2:  # ... or late
             flipped.update(range(event, event + int(rng.integers(2, 4))))
-    return DetectionScript(frozenset(missed), frozenset(flipped), release)
+    tool_jitter, target_jitter = {}, {}
+    if p.jitter_correlation > 0 and frames:
+        tool_jitter = correlated_jitter(frames, rng, p.det_jitter_px, p.jitter_correlation)
+        target_jitter = correlated_jitter(frames, rng, p.det_jitter_px, p.jitter_correlation)
+    return DetectionScript(frozenset(missed), frozenset(flipped), release, tool_jitter, target_jitter)
 
 
 def frame_detections(t: FrameTruth, contact_frame: int, p: Preset, rng: np.random.Generator,
@@ -75,10 +103,14 @@ def frame_detections(t: FrameTruth, contact_frame: int, p: Preset, rng: np.rando
     objects: list[ObjectDetection] = []
     tool_det = None
     if t.tool_box is not None and u[0] >= p.object_dropout:
-        tool_det = ObjectDetection(_jitter(t.tool_box, rng, p.det_jitter_px), float(0.85 + 0.14 * u[1]))
+        box = (_shifted(t.tool_box, script.tool_jitter[frame]) if frame in script.tool_jitter
+               else _jitter(t.tool_box, rng, p.det_jitter_px))
+        tool_det = ObjectDetection(box, float(0.85 + 0.14 * u[1]))
         objects.append(tool_det)
     if t.target_box is not None and u[2] >= p.object_dropout:
-        objects.append(ObjectDetection(_jitter(t.target_box, rng, p.det_jitter_px), float(0.7 + 0.25 * u[3])))
+        box = (_shifted(t.target_box, script.target_jitter[frame]) if frame in script.target_jitter
+               else _jitter(t.target_box, rng, p.det_jitter_px))
+        objects.append(ObjectDetection(box, float(0.7 + 0.25 * u[3])))
     for b in t.distractor_boxes:
         objects.append(ObjectDetection(_jitter(b, rng, p.det_jitter_px), float(rng.uniform(0.55, 0.95))))
     drop = p.hand_dropout

@@ -219,8 +219,8 @@ def _interaction(root: Path, p: Preset, scene_rng: np.random.Generator, det_rng:
     release = None
     if w is not None and w.t_release is not None and c2 is not None:
         release = next(f for f, tau in zip(frames, taus, strict=True) if tau > w.t_release)
-    script = (detection_script(p, det_rng, c, release) if p.dropout_run > 0 or p.state_runs > 0
-              or release is not None else None)
+    script = (detection_script(p, det_rng, c, release, frames) if p.dropout_run > 0 or p.state_runs > 0
+              or release is not None or p.jitter_correlation > 0 else None)
     records = [encode_frame(vid, f, frame_detections(t, c, p, det_rng, f, script), WIDTH, HEIGHT)
                for f, t in zip(frames, truths, strict=True)]
 

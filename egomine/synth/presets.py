@@ -14,6 +14,10 @@ class Preset:
     # detection is missing in a frame, probability that a hand's contact state is wrong in a frame
     # within ``flicker_frames`` of the contact frame.
     det_jitter_px: float = 1.0
+    # Frame-to-frame correlation of the tool's and the target's box jitter (an AR(1) series of the
+    # same spread): a detector sees nearly the same image in consecutive frames, so its boxes do not
+    # jitter independently (0: independent, each frame drawn on its own).
+    jitter_correlation: float = 0.0
     hand_dropout: float = 0.0
     object_dropout: float = 0.0
     state_flicker: float = 0.0
@@ -95,7 +99,7 @@ PRESETS: dict[str, Preset] = {
         slide_speed_mps=0.12, target_slide_mps=0.03, arm_scale=1.7, second_hand=True,
         contact_dropout=0.3, blur_dropout_per_px=0.08, dropout_run=0.5, state_runs=0.6,
         box_scale_jitter=0.06, reach_over=0.7, bump=0.7, put_down=True, head_jerks=0.4,
-        varied_scenes=True, epic_narrations=True),
+        varied_scenes=True, epic_narrations=True, jitter_correlation=0.6),
 }
 
 

@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "618dc5fe9e84f03224e82a711e7343b5eacb2ada88b2c3d119eb82d044a3166b"  # contact v7 (the offset must point into its object) / v6 and precontact v16 (the object box a median over neighbouring frames; no grasp point in a handle's hole), quality VERSION 13 (refit), tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, shard v4
+PINNED = "2dc61540168a34614dbfe09068a3bea1433d1238780a2df99d76f337934e48dc"  # contact v7 (the offset must point into its object) / v6 and precontact v16 (the object box a median over neighbouring frames; no grasp point in a handle's hole), quality VERSION 14 (refit), tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, shard v4
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

@@ -81,6 +81,7 @@ CALIBRATION_VERSIONS = {
     "2a80bd4285273804": 11,  # the same set, mined with the hand on a coarse crop (contact v5) and correspond v9
     "36d05b979754e64a": 12,  # the same set, mined with the object boxes fused over frames (contact v6, precontact v15)
     "f2f25770476a6660": 13,  # the same set, mined with the contact object the offsets keep pointing at (contact v7)
+    "bafa955236ffa0fc": 14,  # the same seed, its wild clips regenerated with correlated detector jitter (Preset.jitter_correlation)
 }
 
 

@@ -184,3 +184,35 @@ def test_old_truth_without_window_files_still_answers(wild, tmp_path):
     with pytest.raises(Exception, match="window.json"):
         load_ground_truth(tmp_path)[g.take_narration_id].is_clean(f)
     assert json.loads((wild / "ground_truth" / g.take_narration_id / "window.json").read_text())["frames"]
+
+
+def test_the_tool_box_jitters_as_a_detector_does_correlated_from_frame_to_frame(wild):
+    # wild's detector jitter is an AR(1) series (Preset.jitter_correlation), not drawn anew each frame:
+    # consecutive frames' corner errors are correlated, frames far apart are not.
+    pairs = {1: [], 20: []}
+    sq = []
+    for g in load_ground_truth(wild).values():
+        det = _detections(wild, g)
+        err = {}
+        for f in range(g.first_frame, g.contact_frame):
+            tb, objs = g.tool_boxes.get(f), det.get(f).objects
+            if tb is None or not objs:
+                continue
+            e = min((np.subtract(o.box, tb) for o in objs), key=lambda v: np.abs(v).sum())
+            if np.abs(e).sum() < 40:  # the tool's own detection (not another object where it was missed)
+                err[f] = e[0]
+        sq += [v * v for v in err.values()]
+        for lag, out in pairs.items():
+            out += [err[f] * err[f + lag] for f in err if f + lag in err]
+    var = float(np.mean(sq))
+    assert 2.0 < np.sqrt(var) < 8.0  # the preset's 5 px spread
+    assert np.mean(pairs[1]) / var > 0.35 and abs(np.mean(pairs[20]) / var) < 0.25
+
+
+def test_correlated_jitter_has_the_spread_and_the_correlation_asked_for():
+    from egomine.synth.detections import correlated_jitter
+
+    series = correlated_jitter(list(range(20000)), np.random.default_rng(0), sigma=4.0, rho=0.6)
+    x = np.array([series[f][0] for f in range(20000)])
+    assert x.std() == pytest.approx(4.0, rel=0.05)
+    assert np.corrcoef(x[:-1], x[1:])[0, 1] == pytest.approx(0.6, abs=0.03)
