@@ -53,7 +53,8 @@ Presets (``egomine.synth.presets``; knobs of ``Preset``):
                 missed more often near contact (+30 % within 8 frames, +8 % per px of blur above 2 px,
                 a forced run of 2-4 missed frames just before contact in half the takes); runs of 2-4
                 frames with the wrong contact state before/after the take and the release; box jitter
-                5 px and 6 % size error; hand boxes of palm+fingers only while in 70 % of takes the hand
+                5 px (the tool's and the target's correlated 0.6 from frame to frame) and 6 % size
+                error; hand boxes of palm+fingers only while in 70 % of takes the hand
                 first reaches beyond the tool (its forearm over the tool, the hand box clear of it) and
                 that reach bumps the tool (1-2.5 cm, 4-12 degrees) in 70 % of those; the hand then waits
                 beside the tool (the clean views) and grasps; cups (half of them mugs) taken by the
