@@ -21,13 +21,12 @@ from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.features import default_method
 from egomine.geometry.homography import project_points
 from egomine.geometry.masks import mask_to_png, png_to_mask
-from egomine.geometry.segmentation import object_coloured
 from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, hand_track
-from egomine.mining.contact import grasp_points, grip_region
+from egomine.mining.contact import grasp_on_object
 from egomine.mining.plate import object_mask, plate_config
 from egomine.mining.precontact import RegionFeatures, homography_config, projected_box
-from egomine.mining.views import candidate_pools, gather_views, select_view, view_numbers
+from egomine.mining.views import candidate_pools, find_view, view_numbers, view_search
 from egomine.types import box_area
 
 NAME = "precontact"
@@ -100,58 +99,50 @@ def run(ctx) -> Outcome:
     # Pixel distances are given at EPIC's 456 px wide rgb_frames and scale with the frame.
     near = HandNearness(frames, track, source.size, p.hand_clearance_px * source.size[0] / 456.0,
                         dilate=round(p.track_dilate_s * rate), side=con["side"])
-    spacing, chain_step = max(1, round(p.candidate_spacing_s * rate)), max(1, round(p.chain_step_s * rate))
+    search = view_search(p, rate)
     # Views clear of every hand and arm first (an annotated one before them), else near_margin_s before contact.
     pools = candidate_pools(frames, cf, con["side"], box_c, near, ctx.item.data["take"].get("critical_frames"),
                             max_back=max_back, max_area_ratio=p.max_area_ratio, max_candidates=p.max_candidates,
-                            spacing=spacing, near_margin=round(p.near_margin_s * rate))
+                            spacing=search.spacing, near_margin=round(p.near_margin_s * rate))
     if not pools.loose:
         return skip("object_never_visible", contact_frame=cf, frames_searched=max_back)
     feats = RegionFeatures(source, frames, box_c, homography_config(p), track=track)
-    annotated, first = pools.annotated, pools.first
-    regs, rows, path = gather_views(
-        feats, cf, box_c, first, pools.near, annotated, seed=ctx.seed, local_scale=p.local_scale,
-        chain_step=chain_step, min_box_iou=p.min_box_iou, views_scored=p.views_scored,
-        max_candidates=p.max_candidates, spacing=spacing, separation=max(1, round(p.agreement_separation_s * rate)),
-        min_agreement=p.min_agreement, sharpness_tolerance=p.sharpness_tolerance)
-    chosen, why, rejected, views = select_view(
-        [r.view for r in regs], rows, feats, cf, box_c, annotated=annotated, seed=ctx.seed,
-        min_agreement=p.min_agreement, sharpness_tolerance=p.sharpness_tolerance,
-        chain_max=round(p.chain_max_s * rate), chain_links=p.chain_links,
-        max_chain_disagreement_px=p.max_chain_disagreement_px)
+    found = find_view(feats, cf, box_c, pools, search, ctx.seed)
+    chosen, rejected, annotated = found.chosen, found.rejected, pools.annotated
     if chosen is None:
         reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
-        return skip(reason, candidates=len(pools.loose), clear_candidates=len(pools.strict), tried=len(first),
+        return skip(reason, candidates=len(pools.loose), clear_candidates=len(pools.strict), tried=len(pools.first),
                     **{f"rejected_{k}": v for k, v in rejected.items()})
     f, H = chosen.frame, np.linalg.inv(chosen.H_to_contact)
     box_p, boxes_fused = dets.fused_box(frames, f, cf, projected_box(H, box_c), round(p.box_fuse_s * rate))
-    reg = next(r for r in regs if r.view is chosen)
+    reg = found.registered
     est, pa, pb = reg.estimate, reg.matches_contact, reg.matches_view  # the inlier matches, for QA
     img_p = feats.image(f)
     grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
     obj_mask, obj_score, source_name, plate_numbers = object_mask(
-        ctx.backend("segment"), feats, cf, f, box_p, box_c, img_p, H, plate_config(p, rate, chain_step), ctx.seed)
+        ctx.backend("segment"), feats, cf, f, box_p, box_c, img_p, H, plate_config(p, rate, search.chain_step),
+        ctx.seed)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
-    solid = object_coloured(img_p, obj_mask)  # not the table seen through a ring handle; the blob is kept too
     # Where the fingers lie on the object at contact, seen here: the grasp (else contour points snapped in).
-    grip = grip_region(img_p, obj_mask, solid, p.grip_clear_tau)
-    snapped, moved, grasp_source, covered_px = grasp_points(
-        grip, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H, grasp,
-        erode_px=p.snap_erode_px, min_frac=p.min_cover_frac, centre_px=p.grasp_centre_px)
+    g = grasp_on_object(img_p, obj_mask, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H,
+                        grasp, clear_tau=p.grip_clear_tau, erode_px=p.snap_erode_px, min_frac=p.min_cover_frac,
+                        centre_px=p.grasp_centre_px)
     data = {
         "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": H, "object_box": box_p,
-        "grasp_points_projected": grasp, "grasp_points": snapped, "points_snapped": moved,
+        "grasp_points_projected": grasp, "grasp_points": g.points, "points_snapped": g.moved,
         "matches_contact": pa[est.inliers] if len(pa) else [], "matches_pre": pb[est.inliers] if len(pb) else [],
         "object_mask_score": obj_score, "object_mask_source": source_name,
-        "precontact_source": "fho" if f in annotated else "detections", "candidates": rows,
-        "grasp_source": grasp_source, "covered_px": covered_px,
-        "view_choice": why, "view_path": path,
+        "precontact_source": "fho" if f in annotated else "detections", "candidates": found.rows,
+        "grasp_source": g.source, "covered_px": g.covered_px,
+        "view_choice": found.why, "view_path": found.path,
     }
-    numbers = view_numbers(reg, rows, views, p.min_agreement)
-    numbers.update(frames_back=cf - f, boxes_fused=boxes_fused, candidates=len(pools.loose), clear_candidates=len(pools.strict), points_snapped=int(np.sum(moved)), object_mask_area=int(obj_mask.sum()), grip_area=int(grip.sum()), **plate_numbers,
+    numbers = view_numbers(reg, found.rows, found.views, p.min_agreement)
+    numbers.update(frames_back=cf - f, boxes_fused=boxes_fused, candidates=len(pools.loose),
+                   clear_candidates=len(pools.strict), points_snapped=int(np.sum(g.moved)),
+                   object_mask_area=int(obj_mask.sum()), grip_area=int(g.grip.sum()), **plate_numbers,
                    object_box_fill=float(obj_mask.sum()) / max(1.0, box_area(box_p)),
-                   grasp_from_cover=int(grasp_source != "snapped_contour"),
-                   annotated_candidates=sum(c[0] in annotated for c in pools.loose), annotated_precontact=int(f in annotated),
-                   **{f"rejected_{k}": v for k, v in rejected.items()})
-    return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(solid)}, **numbers)
+                   grasp_from_cover=int(g.source != "snapped_contour"),
+                   annotated_candidates=sum(c[0] in annotated for c in pools.loose),
+                   annotated_precontact=int(f in annotated), **{f"rejected_{k}": v for k, v in rejected.items()})
+    return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(g.solid)}, **numbers)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
@@ -124,6 +126,30 @@ def grip_region(image: np.ndarray, mask: np.ndarray, solid: np.ndarray, clear_ta
         return solid
     own = object_coloured(image, mask, clear_tau=clear_tau)
     return solid & ~(fill_holes(own) & ~own)
+
+
+@dataclass
+class ObjectGrasp:
+    """The object as the grasp points see it, and the points (``grasp_on_object``)."""
+
+    solid: np.ndarray  # the object without the table seen through it (object_coloured)
+    grip: np.ndarray  # where grasp points may lie (grip_region)
+    points: np.ndarray
+    moved: np.ndarray  # which points moved from their projection
+    source: str  # finger_cover_thin | hand_cover_thin | finger_cover | hand_cover | snapped_contour
+    covered_px: int
+
+
+def grasp_on_object(image: np.ndarray, mask: np.ndarray, hand_mask_contact: np.ndarray, hand_box: Box,
+                    H_contact_to_pre: np.ndarray, projected: np.ndarray, *, clear_tau: float, erode_px: int,
+                    min_frac: float, centre_px: int) -> ObjectGrasp:
+    """The grasp points on the object ``mask`` of the pre-contact view ``image``: where the fingers lie
+    on it at contact (``grasp_points``), on its own colours and never in a hole they enclose."""
+    solid = object_coloured(image, mask)  # not the table seen through a ring handle; the blob is kept too
+    grip = grip_region(image, mask, solid, clear_tau)
+    pts, moved, source, covered = grasp_points(grip, hand_mask_contact, hand_box, H_contact_to_pre, projected,
+                                               erode_px=erode_px, min_frac=min_frac, centre_px=centre_px)
+    return ObjectGrasp(solid, grip, pts, moved, source, covered)
 
 
 def grasp_points(solid: np.ndarray, hand_mask_contact: np.ndarray, hand_box: Box, H_contact_to_pre: np.ndarray,

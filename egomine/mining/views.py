@@ -173,6 +173,64 @@ def select_view(views: list[ViewCandidate], rows: list[dict], feats: RegionFeatu
     return chosen, why, rejected, pool
 
 
+@dataclass(frozen=True)
+class ViewSearch:
+    """How views are registered, scored and chosen (the precontact stage's parameters, in frames)."""
+
+    local_scale: float
+    chain_step: int  # frames between the links of a chained homography
+    min_box_iou: float
+    views_scored: int
+    max_candidates: int
+    spacing: int  # candidates at least this many frames apart
+    separation: int  # a view is compared with views at least this many frames away
+    min_agreement: float
+    sharpness_tolerance: float
+    chain_max: int  # views nearer contact than this are cross-checked against a chain
+    chain_links: int
+    max_chain_disagreement_px: float
+
+
+def view_search(p, rate: float) -> ViewSearch:
+    """The view-search settings of the ``precontact`` stage's parameters ``p`` at ``rate`` fps."""
+    return ViewSearch(p.local_scale, max(1, round(p.chain_step_s * rate)), p.min_box_iou, p.views_scored,
+                      p.max_candidates, max(1, round(p.candidate_spacing_s * rate)),
+                      max(1, round(p.agreement_separation_s * rate)), p.min_agreement, p.sharpness_tolerance,
+                      round(p.chain_max_s * rate), p.chain_links, p.max_chain_disagreement_px)
+
+
+@dataclass
+class FoundView:
+    """The outcome of ``find_view``: the chosen view (None: none) with its registration, why it was
+    chosen, what was rejected, the views left after the chain check, every candidate's numbers and
+    the path taken ("clear_of_hands" or "hand_near")."""
+
+    chosen: ViewCandidate | None
+    registered: Registered | None
+    why: str
+    rejected: Counter
+    views: list[ViewCandidate]
+    rows: list[dict]
+    path: str
+
+
+def find_view(feats: RegionFeatures, cf: int, box_c: Box, pools: CandidatePools, s: ViewSearch,
+              seed: int) -> FoundView:
+    """The pre-contact view of the object: the candidates registered and scored (``gather_views``),
+    then the annotated or clearest agreeing one that a chain of estimates confirms (``select_view``)."""
+    regs, rows, path = gather_views(
+        feats, cf, box_c, pools.first, pools.near, pools.annotated, seed=seed, local_scale=s.local_scale,
+        chain_step=s.chain_step, min_box_iou=s.min_box_iou, views_scored=s.views_scored,
+        max_candidates=s.max_candidates, spacing=s.spacing, separation=s.separation,
+        min_agreement=s.min_agreement, sharpness_tolerance=s.sharpness_tolerance)
+    chosen, why, rejected, views = select_view(
+        [r.view for r in regs], rows, feats, cf, box_c, annotated=pools.annotated, seed=seed,
+        min_agreement=s.min_agreement, sharpness_tolerance=s.sharpness_tolerance, chain_max=s.chain_max,
+        chain_links=s.chain_links, max_chain_disagreement_px=s.max_chain_disagreement_px)
+    reg = next((r for r in regs if r.view is chosen), None)
+    return FoundView(chosen, reg, why, rejected, views, rows, path)
+
+
 def view_numbers(chosen: Registered, rows: list[dict], views: list[ViewCandidate], min_agreement: float) -> dict:
     """The chosen view's numbers for the record: its candidate row's, its direct estimate's, and how
     many views agreed."""

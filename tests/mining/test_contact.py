@@ -110,3 +110,22 @@ def test_grasp_points_may_not_lie_in_a_handle_hole_but_may_on_a_handle_coloured_
     assert grip[hole].mean() < 0.05  # (a noisy pixel or two of it look like the loop)
     assert grip[stick].all() and grip[30:71, 40:91].all()  # not enclosed: kept, as the body
     assert (grip_region(img, mask, mask, clear_tau=0.0) == mask).all()  # off: the given region
+
+
+def test_grasp_on_object_keeps_the_points_on_the_grip_and_returns_the_see_through_object():
+    from egomine.geometry.segmentation import object_coloured
+    from egomine.mining.contact import grasp_on_object
+
+    rng = np.random.default_rng(1)
+    img = np.clip(np.full((100, 160, 3), (110, 140, 120)) + rng.normal(0, 4, (100, 160, 3)), 0, 255).astype(np.uint8)
+    cv2.rectangle(img, (40, 45), (120, 55), (40, 40, 200), -1)  # a red handle
+    mask = np.zeros((100, 160), bool)
+    mask[43:58, 38:123] = True  # a little table around it, as GrabCut leaves it
+    hand = np.zeros_like(mask)
+    hand[40:60, 100:130] = True  # the hand over the handle's right end at contact
+    projected = np.array([[105.0, 50.0], [110.0, 48.0], [115.0, 52.0]])
+    g = grasp_on_object(img, mask, hand, (100.0, 40.0, 130.0, 60.0), np.eye(3), projected, clear_tau=10.0,
+                        erode_px=1, min_frac=0.03, centre_px=2)
+    assert (g.solid == object_coloured(img, mask)).all() and (g.grip == grip_region(img, mask, g.solid, 10.0)).all()
+    assert g.source != "snapped_contour" and g.covered_px > 0 and len(g.points) == 3
+    assert all(g.grip[int(round(y)), int(round(x))] for x, y in g.points)

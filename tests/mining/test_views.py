@@ -202,3 +202,31 @@ def test_candidate_pools_try_the_annotated_frame_first_and_keep_the_near_ones_fo
     assert all(f < 90 for f, _ in pools.strict) and pools.strict[0][0] == 89  # no hand box near the tool
     assert [f for f, _ in pools.first] == [95, 89, 85, 81]  # the annotated frame, then strict ones spread
     assert max(f for f, _ in pools.near) == 95  # at least 5 frames before contact
+
+
+def test_the_view_search_settings_come_from_the_stage_parameters_in_frames():
+    import stages.precontact
+    from egomine.engine.context import Params
+    from egomine.mining.views import view_search
+
+    p = stages.precontact.PARAMS
+    s = view_search(Params(p), 50.0)
+    assert s.chain_step == round(p["chain_step_s"] * 50) and s.spacing == round(p["candidate_spacing_s"] * 50)
+    assert s.separation == round(p["agreement_separation_s"] * 50) and s.chain_max == round(p["chain_max_s"] * 50)
+    assert s.min_agreement == p["min_agreement"] and s.views_scored == p["views_scored"]
+
+
+def test_find_view_chooses_the_agreeing_view_and_names_its_registration():
+    from egomine.mining.views import CandidatePools, ViewSearch, find_view
+
+    source = _Source()
+    source.covered = {96}
+    cands = [(f, TOOL) for f in (96, 93, 90)]
+    pools = CandidatePools(loose=cands, strict=cands, first=cands, near=[], annotated=[])
+    s = ViewSearch(local_scale=3.0, chain_step=6, min_box_iou=0.5, views_scored=3, max_candidates=3, spacing=3,
+                   separation=2, min_agreement=0.8, sharpness_tolerance=0.5, chain_max=60, chain_links=2,
+                   max_chain_disagreement_px=4.0)
+    found = find_view(_feats(source), 100, TOOL, pools, s, seed=0)
+    assert found.chosen is not None and found.chosen.frame == 93 and found.why == "agreeing_view"
+    assert found.registered.view is found.chosen and found.path == "clear_of_hands"
+    assert {r["frame"] for r in found.rows} == {96, 93, 90}
