@@ -25,12 +25,12 @@ from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, hand_track
 from egomine.mining.contact import grasp_on_object
 from egomine.mining.plate import object_mask, plate_config
-from egomine.mining.precontact import RegionFeatures, homography_config, projected_box
+from egomine.mining.precontact import RegionFeatures, homography_config
 from egomine.mining.views import candidate_pools, find_view, view_numbers, view_search
 from egomine.types import box_area
 
 NAME = "precontact"
-VERSION = 16
+VERSION = 17
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -62,7 +62,7 @@ PARAMS = {
     "chain_max_s": 1.0,  # cross-check against a chain of estimates up to this gap (seconds)
     "chain_links": 2,  # the chain has at most this many links, evenly spaced (bench: 4 is no better)
     "max_chain_disagreement_px": 4.0,
-    # The object box: the median of the carried contact box and the boxes detected this near in time
+    # A view's object box: the median of the carried contact box and the boxes detected this near in time
     "box_fuse_s": 0.1,
     "snap_erode_px": 2,
     # Grasp points moved to the deepest object pixel this near: the middle of a 3-5 px handle, not its
@@ -113,8 +113,7 @@ def run(ctx) -> Outcome:
         reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
         return skip(reason, candidates=len(pools.loose), clear_candidates=len(pools.strict), tried=len(pools.first),
                     **{f"rejected_{k}": v for k, v in rejected.items()})
-    f, H = chosen.frame, np.linalg.inv(chosen.H_to_contact)
-    box_p, boxes_fused = dets.fused_box(frames, f, cf, projected_box(H, box_c), round(p.box_fuse_s * rate))
+    f, box_p, H = chosen.frame, chosen.box, np.linalg.inv(chosen.H_to_contact)
     reg = found.registered
     est, pa, pb = reg.estimate, reg.matches_contact, reg.matches_view  # the inlier matches, for QA
     img_p = feats.image(f)
@@ -138,7 +137,7 @@ def run(ctx) -> Outcome:
         "view_choice": found.why, "view_path": found.path,
     }
     numbers = view_numbers(reg, found.rows, found.views, p.min_agreement)
-    numbers.update(frames_back=cf - f, boxes_fused=boxes_fused, candidates=len(pools.loose),
+    numbers.update(frames_back=cf - f, candidates=len(pools.loose),
                    clear_candidates=len(pools.strict), points_snapped=int(np.sum(g.moved)),
                    object_mask_area=int(obj_mask.sum()), grip_area=int(g.grip.sum()), **plate_numbers,
                    object_box_fill=float(obj_mask.sum()) / max(1.0, box_area(box_p)),

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from egomine.geometry.homography import check_homography
+from egomine.mining import dets
 from egomine.mining.cleanview import HandNearness, ViewCandidate, choose_view, score_views
 from egomine.mining.critical import annotated_first, annotated_precontact
 from egomine.mining.precontact import (
@@ -69,10 +70,11 @@ class Registered:
 
 
 def register_views(feats: RegionFeatures, cf: int, box_c: Box, cands: list[tuple[int, Box]], *, seed: int,
-                   local_scale: float, chain_step: int, min_box_iou: float,
-                   limit: int) -> tuple[list[Registered], list[dict]]:
-    """Homographies contact -> each candidate, nearest first, until ``limit`` views passed.
-    Returns (the views that passed, every candidate's numbers)."""
+                   local_scale: float, chain_step: int, min_box_iou: float, limit: int,
+                   fuse_radius: int = 0) -> tuple[list[Registered], list[dict]]:
+    """Homographies contact -> each candidate, nearest first, until ``limit`` views passed; each
+    view's object box fused from the carried contact box and the detections within ``fuse_radius``
+    frames (``dets.fused_box``). Returns (the views that passed, every candidate's numbers)."""
     views, rows = [], []
     for f, box_f in cands:
         est, pa, pb, fit = feats.homography_near(cf, f, seed, box_c, local_scale)
@@ -92,8 +94,8 @@ def register_views(feats: RegionFeatures, cf: int, box_c: Box, cands: list[tuple
                 if row["box_match_iou"] < min_box_iou:
                     reason = "object_moved"
             # The contact box carried here covers the whole object even where the box detected here is
-            # cut or jittered; a detected box that matches it is a second estimate of the same box.
-            box_v = tuple((a + b) / 2 for a, b in zip(carried, box_f, strict=True)) if box_f != box_c else carried
+            # cut or jittered; the boxes detected around this frame are more estimates of the same box.
+            box_v, row["boxes_fused"] = dets.fused_box(feats.frames, f, cf, carried, fuse_radius)
         row["rejected"] = reason
         rows.append(row)
         if reason is None:
@@ -107,7 +109,7 @@ def register_views(feats: RegionFeatures, cf: int, box_c: Box, cands: list[tuple
 def gather_views(feats: RegionFeatures, cf: int, box_c: Box, first: list[tuple[int, Box]],
                  near: list[tuple[int, Box]], annotated: list[int], *, seed: int, local_scale: float,
                  chain_step: int, min_box_iou: float, views_scored: int, max_candidates: int, spacing: int,
-                 separation: int, min_agreement: float, sharpness_tolerance: float
+                 separation: int, min_agreement: float, sharpness_tolerance: float, fuse_radius: int = 0
                  ) -> tuple[list[Registered], list[dict], str]:
     """Registered, scored views: ``first`` (clear of every tracked hand and arm, an annotated frame
     first) until ``views_scored`` pass; where none but an annotated one registers (a hand waiting
@@ -116,8 +118,8 @@ def gather_views(feats: RegionFeatures, cf: int, box_c: Box, first: list[tuple[i
     decide; where the views registered so far disagree (a hand over one of them), the rest of the
     pool. Returns (views, every candidate's numbers, the path: "clear_of_hands" or "hand_near")."""
     def register(cands: list[tuple[int, Box]], limit: int) -> tuple[list[Registered], list[dict]]:
-        return register_views(feats, cf, box_c, cands, seed=seed, local_scale=local_scale,
-                              chain_step=chain_step, min_box_iou=min_box_iou, limit=limit)
+        return register_views(feats, cf, box_c, cands, seed=seed, local_scale=local_scale, chain_step=chain_step,
+                              min_box_iou=min_box_iou, limit=limit, fuse_radius=fuse_radius)
 
     def scored(regs: list[Registered]) -> None:
         score_views([r.view for r in regs], {r.view.frame: feats.image(r.view.frame) for r in regs}, separation)
@@ -189,6 +191,7 @@ class ViewSearch:
     chain_max: int  # views nearer contact than this are cross-checked against a chain
     chain_links: int
     max_chain_disagreement_px: float
+    fuse_radius: int  # a view's object box fused from the detections this many frames around it
 
 
 def view_search(p, rate: float) -> ViewSearch:
@@ -196,7 +199,8 @@ def view_search(p, rate: float) -> ViewSearch:
     return ViewSearch(p.local_scale, max(1, round(p.chain_step_s * rate)), p.min_box_iou, p.views_scored,
                       p.max_candidates, max(1, round(p.candidate_spacing_s * rate)),
                       max(1, round(p.agreement_separation_s * rate)), p.min_agreement, p.sharpness_tolerance,
-                      round(p.chain_max_s * rate), p.chain_links, p.max_chain_disagreement_px)
+                      round(p.chain_max_s * rate), p.chain_links, p.max_chain_disagreement_px,
+                      round(p.box_fuse_s * rate))
 
 
 @dataclass
@@ -222,7 +226,7 @@ def find_view(feats: RegionFeatures, cf: int, box_c: Box, pools: CandidatePools,
         feats, cf, box_c, pools.first, pools.near, pools.annotated, seed=seed, local_scale=s.local_scale,
         chain_step=s.chain_step, min_box_iou=s.min_box_iou, views_scored=s.views_scored,
         max_candidates=s.max_candidates, spacing=s.spacing, separation=s.separation,
-        min_agreement=s.min_agreement, sharpness_tolerance=s.sharpness_tolerance)
+        min_agreement=s.min_agreement, sharpness_tolerance=s.sharpness_tolerance, fuse_radius=s.fuse_radius)
     chosen, why, rejected, views = select_view(
         [r.view for r in regs], rows, feats, cf, box_c, annotated=pools.annotated, seed=seed,
         min_agreement=s.min_agreement, sharpness_tolerance=s.sharpness_tolerance, chain_max=s.chain_max,

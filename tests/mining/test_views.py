@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import pytest
 
 from egomine.geometry.homography import HomographyLimits, homography_error_px
 from egomine.mining.contact import grasp_points
@@ -214,6 +215,7 @@ def test_the_view_search_settings_come_from_the_stage_parameters_in_frames():
     assert s.chain_step == round(p["chain_step_s"] * 50) and s.spacing == round(p["candidate_spacing_s"] * 50)
     assert s.separation == round(p["agreement_separation_s"] * 50) and s.chain_max == round(p["chain_max_s"] * 50)
     assert s.min_agreement == p["min_agreement"] and s.views_scored == p["views_scored"]
+    assert s.fuse_radius == round(p["box_fuse_s"] * 50)
 
 
 def test_find_view_chooses_the_agreeing_view_and_names_its_registration():
@@ -225,8 +227,16 @@ def test_find_view_chooses_the_agreeing_view_and_names_its_registration():
     pools = CandidatePools(loose=cands, strict=cands, first=cands, near=[], annotated=[])
     s = ViewSearch(local_scale=3.0, chain_step=6, min_box_iou=0.5, views_scored=3, max_candidates=3, spacing=3,
                    separation=2, min_agreement=0.8, sharpness_tolerance=0.5, chain_max=60, chain_links=2,
-                   max_chain_disagreement_px=4.0)
-    found = find_view(_feats(source), 100, TOOL, pools, s, seed=0)
+                   max_chain_disagreement_px=4.0, fuse_radius=3)
+    feats = _feats(source)
+    found = find_view(feats, 100, TOOL, pools, s, seed=0)
     assert found.chosen is not None and found.chosen.frame == 93 and found.why == "agreeing_view"
     assert found.registered.view is found.chosen and found.path == "clear_of_hands"
     assert {r["frame"] for r in found.rows} == {96, 93, 90}
+    # The view's box is the fused one: the carried contact box and the detections around the view.
+    from egomine.mining import dets
+    from egomine.mining.precontact import projected_box
+
+    carried = projected_box(np.linalg.inv(found.chosen.H_to_contact), TOOL)
+    fused, n = dets.fused_box(feats.frames, 93, 100, carried, 3)
+    assert found.chosen.box == pytest.approx(fused) and next(r for r in found.rows if r["frame"] == 93)["boxes_fused"] == n
