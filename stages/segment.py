@@ -8,10 +8,11 @@ import numpy as np
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.geometry.segmentation import object_coloured
+from egomine.mining.contact import enclosed_holes
 from egomine.mining.parts import RIM_BAND_PX, segment_parts
 
 NAME = "segment"
-VERSION = 5
+VERSION = 6
 INPUTS = ("precontact", "correspond")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -24,6 +25,13 @@ PARAMS = {
     # A graspable band this thin (px at 456 px wide frames) along the functional part's outline is
     # the functional part's rim (egomine.mining.parts.rim_to_part); 0: off.
     "rim_band_px": RIM_BAND_PX,
+    # The holes the object's own colours enclose (colours this far, Lab, from the surroundings' main
+    # colours: egomine.mining.contact.enclosed_holes; 0: off) are not graspable: a handle's loop, as
+    # precontact keeps grasp points out of it. Not taken from the functional part, whose inside may be
+    # coloured like the table and is still the object (a cup's contents). Bench, 50 a preset,
+    # graspable IoU median: wild 0.570 -> 0.593 (samples with a part < 0.5: 51 -> 49 %; an older
+    # draw of wild 0.613 -> 0.632), hard 0.776 -> 0.783, easy 0.865 -> 0.867; functional unchanged.
+    "graspable_hole_tau": 10.0,
 }
 
 
@@ -40,6 +48,7 @@ def run(ctx) -> Outcome:
     if ctx.params.drop_see_through:
         solid = object_coloured(image, gm | fm, k=ctx.params.colour_clusters, ring_px=ctx.params.surround_px)
         gm, fm = gm & solid, fm & solid
+    gm = gm & ~enclosed_holes(image, gm | fm, ctx.params.graspable_hole_tau)
     areas = {"graspable_area": int(gm.sum()), "functional_area": int(fm.sum())}
     if min(areas.values()) < ctx.params.min_part_area_px:
         return skip("empty_mask", **areas, min_part_area_px=ctx.params.min_part_area_px)

@@ -117,15 +117,24 @@ def grasp_from_cover(solid: np.ndarray, hand_mask_contact: np.ndarray, hand_box:
     return None, "none", 0
 
 
+def enclosed_holes(image: np.ndarray, mask: np.ndarray, clear_tau: float) -> np.ndarray:
+    """The pixels of ``mask`` unlike the object's own colours (``object_coloured`` with ``clear_tau``)
+    that those colours enclose: a cup handle's loop, which GrabCut fills and the see-through test keeps
+    (the table's colour is then among the mask's). A part coloured like the table at the object's end
+    is not enclosed. None of ``mask`` where ``clear_tau`` <= 0."""
+    if clear_tau <= 0:
+        return np.zeros_like(np.asarray(mask, bool))
+    own = object_coloured(image, mask, clear_tau=clear_tau)
+    return fill_holes(own) & ~own
+
+
 def grip_region(image: np.ndarray, mask: np.ndarray, solid: np.ndarray, clear_tau: float) -> np.ndarray:
-    """Where the grasp points may lie: ``solid`` without the holes enclosed by the object's own
-    colours (``object_coloured`` with ``clear_tau``; 0: ``solid`` itself). A cup handle's loop
-    encloses table that GrabCut fills and the see-through test keeps (its colour is among the mask's);
-    a handle coloured like the table is not enclosed, and keeps its points."""
+    """Where the grasp points may lie: ``solid`` without the holes the object's own colours enclose
+    (``enclosed_holes``; ``clear_tau`` 0: ``solid`` itself). A handle coloured like the table is not
+    enclosed, and keeps its points."""
     if clear_tau <= 0:
         return solid
-    own = object_coloured(image, mask, clear_tau=clear_tau)
-    return solid & ~(fill_holes(own) & ~own)
+    return solid & ~enclosed_holes(image, mask, clear_tau)
 
 
 @dataclass
