@@ -13,6 +13,7 @@ from egomine.engine.context import StageResult
 from egomine.engine.outcome import Outcome, ok
 from egomine.geometry.masks import mask_box_iou, png_to_mask
 from egomine.mining import dets
+from egomine.mining.parts import finish_settings
 from egomine.mining.precontact import HomographyConfig, homography_config
 from egomine.quality import factors, quality
 from egomine.quality.evidence import (
@@ -24,7 +25,7 @@ from egomine.quality.evidence import (
 from egomine.types import box_area, box_intersection
 
 NAME = "quality"
-VERSION = 14
+VERSION = 15
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -79,11 +80,14 @@ def run(ctx) -> Outcome:
     hands_c = [h.box for h in frames[cf].hands] if cf in frames else []
     hands_p = [h.box for h in frames[pf].hands] if pf in frames else []
     cfg = _homography_config(pre_r)
-    # The same prompts re-segmented in neighbouring frames, carried there by a fresh homography.
+    # The same prompts re-segmented in neighbouring frames, carried there by a fresh homography, and
+    # finished as the segment result was (its see-through and hole settings). Bench, 50 a preset,
+    # quality AUC without the finishing -> with it: wild 0.920 -> 0.935 (an older draw 0.920 -> 0.932),
+    # hard 0.835 -> 0.857, easy 1.000 both.
     offsets = [round(o * det["frame_rate"]) or -1 for o in p.neighbour_offsets_s]
     stab = mask_stability(source.read, frames, pf, box, masks, grasp, func, ctx.backend("segment"), cfg,
                           ctx.seed, offsets=offsets, hand_clearance_px=p.hand_clearance_px,
-                          rim_band_px=_rim_band_px(seg_r))
+                          rim_band_px=_rim_band_px(seg_r), finish=finish_settings(seg_r.params))
     evidence = {
         "stored_transfer_px": stored_transfer_px(H, pre["matches_contact"], pre["matches_pre"]),
         "photometric_ncc": photometric_agreement(source.read(cf), source.read(pf), H, box, hands_c + hands_p,

@@ -7,9 +7,7 @@ import numpy as np
 
 from egomine.engine.outcome import Outcome, ok, skip
 from egomine.geometry.masks import mask_to_png, png_to_mask
-from egomine.geometry.segmentation import object_coloured
-from egomine.mining.contact import enclosed_holes
-from egomine.mining.parts import RIM_BAND_PX, segment_parts
+from egomine.mining.parts import RIM_BAND_PX, finish_parts, finish_settings, segment_parts
 
 NAME = "segment"
 VERSION = 6
@@ -45,10 +43,7 @@ def run(ctx) -> Outcome:
     prior = png_to_mask(ctx.inputs["precontact"].blob("object_mask"))
     g, f, gm, fm = segment_parts(ctx.backend("segment"), image, grasp, func, box, prior,
                                  rim_band_px=ctx.params.rim_band_px)
-    if ctx.params.drop_see_through:
-        solid = object_coloured(image, gm | fm, k=ctx.params.colour_clusters, ring_px=ctx.params.surround_px)
-        gm, fm = gm & solid, fm & solid
-    gm = gm & ~enclosed_holes(image, gm | fm, ctx.params.graspable_hole_tau)
+    gm, fm = finish_parts(image, gm, fm, **finish_settings(ctx.params))
     areas = {"graspable_area": int(gm.sum()), "functional_area": int(fm.sum())}
     if min(areas.values()) < ctx.params.min_part_area_px:
         return skip("empty_mask", **areas, min_part_area_px=ctx.params.min_part_area_px)

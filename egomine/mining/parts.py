@@ -7,6 +7,7 @@ import numpy as np
 
 from egomine.backends.base import Segmenter, SegmentResult
 from egomine.geometry.masks import largest_component
+from egomine.geometry.segmentation import object_coloured
 from egomine.types import Box
 
 # Width of a rim band given back to the functional part (rim_to_part), in pixels of EPIC's 456 px
@@ -35,6 +36,29 @@ def segment_parts(seg: Segmenter, image: np.ndarray, grasp: np.ndarray, func: np
     if rim_band_px > 0:
         gm, fm = rim_to_part(gm, fm, rim_band_px * image.shape[1] / 456.0, seeds_a=grasp)
     return g, f, gm, fm
+
+
+def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarray, *, drop_see_through: bool,
+                 colour_clusters: int, surround_px: int, graspable_hole_tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """The part masks as the segment stage keeps them: without the pixels nearer the surroundings'
+    colours than the object's (``drop_see_through``: ``object_coloured`` with ``colour_clusters`` and a
+    ring ``surround_px`` wide), and the graspable part without the holes the object's own colours
+    enclose (``egomine.mining.contact.enclosed_holes`` at ``graspable_hole_tau``; 0: kept)."""
+    from egomine.mining.contact import enclosed_holes  # contact's grip region needs this module's neighbours
+
+    gm, fm = graspable, functional
+    if drop_see_through:
+        solid = object_coloured(image, gm | fm, k=colour_clusters, ring_px=surround_px)
+        gm, fm = gm & solid, fm & solid
+    return gm & ~enclosed_holes(image, gm | fm, graspable_hole_tau), fm
+
+
+def finish_settings(params) -> dict:
+    """The keywords of ``finish_parts`` from a segment result's parameters (a mapping); a record from
+    before a parameter existed gets what it was made without."""
+    return {"drop_see_through": bool(params.get("drop_see_through", False)),
+            "colour_clusters": int(params.get("colour_clusters", 3)), "surround_px": int(params.get("surround_px", 6)),
+            "graspable_hole_tau": float(params.get("graspable_hole_tau", 0.0))}
 
 
 def prompt_points(positives: np.ndarray, negatives: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -5,7 +5,8 @@
   frame warped by the stored homography, around the object and away from hands.
 * ``points_in_masks``: the prompts lie inside the masks they prompted.
 * ``mask_stability``: the masks re-segmented in neighbouring frames, with prompts carried there by a
-  fresh homography, then warped back, agree with the stored masks (IoU).
+  fresh homography and finished as the segment stage finished its own (``finish_parts``), then
+  warped back, agree with the stored masks (IoU).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 from egomine.geometry.homography import project_points
 from egomine.geometry.masks import dilate, mask_iou
 from egomine.mining import dets
-from egomine.mining.parts import RIM_BAND_PX, segment_parts
+from egomine.mining.parts import RIM_BAND_PX, finish_parts, segment_parts
 from egomine.mining.precontact import HomographyConfig, masked_homography, projected_box
 from egomine.types import Box, FrameDetections, box_intersection
 
@@ -71,13 +72,15 @@ def points_in_masks(graspable: np.ndarray, functional: np.ndarray, grasp: np.nda
 def mask_stability(read: Callable[[int], np.ndarray], frames: dict[int, FrameDetections], frame: int,
                    box: Box, masks: tuple[np.ndarray, np.ndarray], grasp: np.ndarray, func: np.ndarray,
                    segmenter, cfg: HomographyConfig, seed: int, offsets: Sequence[int] = (-3, -6),
-                   hand_clearance_px: float = 3.0, rim_band_px: float = RIM_BAND_PX) -> dict:
+                   hand_clearance_px: float = 3.0, rim_band_px: float = RIM_BAND_PX,
+                   finish: dict | None = None) -> dict:
     """Per-part IoU of the stored masks with the masks re-segmented in neighbouring frames.
 
     A neighbour counts when its frame has detections, no hand box comes near the object carried
     there, and a homography from ``frame`` passes the limits. Returns the mean IoUs (nan when no
     neighbour counted) and what happened per neighbour. ``rim_band_px``: as the segment stage split
-    the parts (egomine.mining.parts.segment_parts)."""
+    the parts (egomine.mining.parts.segment_parts); ``finish``: the keywords of
+    ``egomine.mining.parts.finish_parts`` it finished them with (None: as segmented)."""
     img = read(frame)
     h, w = img.shape[:2]
     hands = [hd.box for hd in frames[frame].hands] if frame in frames else []
@@ -100,6 +103,8 @@ def mask_stability(read: Callable[[int], np.ndarray], frames: dict[int, FrameDet
         gp, fp = project_points(est.H, grasp), project_points(est.H, func)
         # As the segment stage, without its prior.
         _, _, g, f = segment_parts(segmenter, img_n, gp, fp, box_n, rim_band_px=rim_band_px)
+        if finish is not None:
+            g, f = finish_parts(img_n, g, f, **finish)
         back = np.linalg.inv(est.H)
         warp = [cv2.warpPerspective(m.astype(np.uint8), back, (w, h), flags=cv2.INTER_NEAREST) > 0 for m in (g, f)]
         ious_g.append(mask_iou(warp[0], masks[0]))

@@ -117,3 +117,46 @@ def test_an_object_mask_that_lost_its_handle_spans_less_of_its_box_and_scores_lo
     wrong = factors(pre, seg, {"method": "same_frame"}, {"points": 5}, {**ev, "object_box_span": half})
     assert wrong["mask_spans_box"] == 0.0 < right["mask_spans_box"]
     assert quality(wrong) < quality(right) - 0.03
+
+
+def test_the_stability_check_finishes_its_masks_as_the_segment_stage_did():
+    """Re-segmented in an identical neighbour, the masks are the stored ones only when the check
+    finishes them as the segment stage did (see-through pixels and a handle's hole left out): a
+    right sample's check must not count the stage's own finishing as instability."""
+    import cv2
+
+    from egomine.backends.segment.classical import ClassicalSegmenter
+    from egomine.engine.context import Params
+    from egomine.engine.stage import discover
+    from egomine.mining.parts import finish_parts, finish_settings, segment_parts
+    from egomine.mining.precontact import homography_config
+    from egomine.quality.evidence import mask_stability
+    from egomine.types import FrameDetections
+
+    rng = np.random.default_rng(5)
+    texture = cv2.resize(rng.integers(60, 200, (64, 114, 3)).astype(np.uint8), (456, 256), interpolation=cv2.INTER_NEAREST)
+    img = cv2.GaussianBlur(texture, (0, 0), 1.0)  # a textured table: features for the homography
+    img[60:180, 140:320] = (110, 140, 120)  # the plain patch the mug stands on
+    cv2.circle(img, (200, 120), 28, (40, 40, 60), -1)
+    cv2.circle(img, (200, 120), 30, (200, 220, 230), 5)
+    cv2.circle(img, (242, 120), 11, (200, 220, 230), 4)  # the handle's loop, the patch seen through it
+    img = cv2.GaussianBlur(img, (0, 0), 1.5)  # blurred edges: the see-through test has pixels to drop
+    box, grasp, func = (168.0, 88.0, 255.0, 152.0), np.array([[253.0, 120.0], [249.0, 129.0]]), np.array([[200.0, 120.0]])
+    specs = discover()
+    settings = finish_settings(specs["segment"].params)
+    assert settings["graspable_hole_tau"] > 0 and settings["drop_see_through"]
+    seg = ClassicalSegmenter()
+    _, _, g, f = segment_parts(seg, img, grasp, func, box)
+    stored = finish_parts(img, g, f, **settings)
+    frames = {40: FrameDetections(40), 37: FrameDetections(37)}
+    cfg = homography_config(Params(specs["precontact"].params))
+
+    def stability(finish):
+        return mask_stability(lambda f: img.copy(), frames, 40, box, stored, grasp, func, seg, cfg, 1,
+                              offsets=(-3,), finish=finish)
+
+    same, unfinished = stability(settings), stability(None)
+    assert same["neighbours_used"] == 1 and same["graspable_iou"] == 1.0 and same["functional_iou"] == 1.0
+    assert min(unfinished["graspable_iou"], unfinished["functional_iou"]) < 0.99  # the pixels the stage dropped
+    assert finish_settings({}) == {"drop_see_through": False, "colour_clusters": 3, "surround_px": 6,
+                                   "graspable_hole_tau": 0.0}  # a record from before: as it was made

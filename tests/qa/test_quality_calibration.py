@@ -82,6 +82,7 @@ CALIBRATION_VERSIONS = {
     "36d05b979754e64a": 12,  # the same set, mined with the object boxes fused over frames (contact v6, precontact v15)
     "f2f25770476a6660": 13,  # the same set, mined with the contact object the offsets keep pointing at (contact v7)
     "bafa955236ffa0fc": 14,  # the same seed, its wild clips regenerated with correlated detector jitter (Preset.jitter_correlation)
+    "0c076f6633037882": 15,  # the same set, its stability check finishing masks as segment v6 does (holes, see-through)
 }
 
 
