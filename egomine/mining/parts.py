@@ -8,6 +8,7 @@ import numpy as np
 from egomine.backends.base import Segmenter, SegmentResult
 from egomine.geometry.masks import largest_component
 from egomine.geometry.segmentation import object_coloured
+from egomine.mining.contact import enclosed_holes
 from egomine.types import Box
 
 # Width of a rim band given back to the functional part (rim_to_part), in pixels of EPIC's 456 px
@@ -44,8 +45,6 @@ def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarra
     colours than the object's (``drop_see_through``: ``object_coloured`` with ``colour_clusters`` and a
     ring ``surround_px`` wide), and the graspable part without the holes the object's own colours
     enclose (``egomine.mining.contact.enclosed_holes`` at ``graspable_hole_tau``; 0: kept)."""
-    from egomine.mining.contact import enclosed_holes  # contact's grip region needs this module's neighbours
-
     gm, fm = graspable, functional
     if drop_see_through:
         solid = object_coloured(image, gm | fm, k=colour_clusters, ring_px=surround_px)
