@@ -107,9 +107,7 @@ def register_views(feats: RegionFeatures, cf: int, box_c: Box, cands: list[tuple
 
 
 def gather_views(feats: RegionFeatures, cf: int, box_c: Box, first: list[tuple[int, Box]],
-                 near: list[tuple[int, Box]], annotated: list[int], *, seed: int, local_scale: float,
-                 chain_step: int, min_box_iou: float, views_scored: int, max_candidates: int, spacing: int,
-                 separation: int, min_agreement: float, sharpness_tolerance: float, fuse_radius: int = 0
+                 near: list[tuple[int, Box]], annotated: list[int], s: ViewSearch, *, seed: int
                  ) -> tuple[list[Registered], list[dict], str]:
     """Registered, scored views: ``first`` (clear of every tracked hand and arm, an annotated frame
     first) until ``views_scored`` pass; where none but an annotated one registers (a hand waiting
@@ -118,21 +116,21 @@ def gather_views(feats: RegionFeatures, cf: int, box_c: Box, first: list[tuple[i
     decide; where the views registered so far disagree (a hand over one of them), the rest of the
     pool. Returns (views, every candidate's numbers, the path: "clear_of_hands" or "hand_near")."""
     def register(cands: list[tuple[int, Box]], limit: int) -> tuple[list[Registered], list[dict]]:
-        return register_views(feats, cf, box_c, cands, seed=seed, local_scale=local_scale, chain_step=chain_step,
-                              min_box_iou=min_box_iou, limit=limit, fuse_radius=fuse_radius)
+        return register_views(feats, cf, box_c, cands, seed=seed, local_scale=s.local_scale, chain_step=s.chain_step,
+                              min_box_iou=s.min_box_iou, limit=limit, fuse_radius=s.fuse_radius)
 
     def scored(regs: list[Registered]) -> None:
-        score_views([r.view for r in regs], {r.view.frame: feats.image(r.view.frame) for r in regs}, separation)
+        score_views([r.view for r in regs], {r.view.frame: feats.image(r.view.frame) for r in regs}, s.separation)
 
     pool = first
-    regs, rows = register(pool, views_scored)
+    regs, rows = register(pool, s.views_scored)
     path = "clear_of_hands"
     if not [r for r in regs if r.view.frame not in annotated]:
-        pool = spread([c for c in near if c[0] not in {q[0] for q in pool}], max_candidates, spacing)
-        more, more_rows = register(pool, views_scored)
+        pool = spread([c for c in near if c[0] not in {q[0] for q in pool}], s.max_candidates, s.spacing)
+        more, more_rows = register(pool, s.views_scored)
         regs, rows, path = regs + more, rows + more_rows, "hand_near"
     scored(regs)
-    if choose_view([r.view for r in regs], min_agreement, sharpness_tolerance)[0] is None:
+    if choose_view([r.view for r in regs], s.min_agreement, s.sharpness_tolerance)[0] is None:
         tried = {r["frame"] for r in rows}
         rest = [c for c in pool if c[0] not in tried]
         more, more_rows = register(rest, len(rest))
@@ -141,9 +139,8 @@ def gather_views(feats: RegionFeatures, cf: int, box_c: Box, first: list[tuple[i
     return regs, rows, path
 
 
-def select_view(views: list[ViewCandidate], rows: list[dict], feats: RegionFeatures, cf: int, box_c: Box, *,
-                annotated: list[int], seed: int, min_agreement: float, sharpness_tolerance: float,
-                chain_max: int, chain_links: int, max_chain_disagreement_px: float
+def select_view(views: list[ViewCandidate], rows: list[dict], feats: RegionFeatures, cf: int, box_c: Box,
+                s: ViewSearch, *, annotated: list[int], seed: int
                 ) -> tuple[ViewCandidate | None, str, Counter, list[ViewCandidate]]:
     """The annotated view if one registered, else the clearest agreeing view; a view nearer than
     ``chain_max`` frames to contact must agree with a chain of ``chain_links`` estimates, or the next
@@ -153,15 +150,15 @@ def select_view(views: list[ViewCandidate], rows: list[dict], feats: RegionFeatu
     pool, chosen, why = list(views), None, "no_candidates"
     while pool:
         fho = [v for v in pool if v.frame in annotated]
-        chosen, why = (fho[0], "annotated") if fho else choose_view(pool, min_agreement, sharpness_tolerance)
+        chosen, why = (fho[0], "annotated") if fho else choose_view(pool, s.min_agreement, s.sharpness_tolerance)
         if chosen is None:
             rejected[why] += 1
             break
         row = next(r for r in rows if r["frame"] == chosen.frame)
-        if cf - chosen.frame <= chain_max:
-            H_chain = feats.chain(chain_frames(cf, chosen.frame, chain_links), seed)
+        if cf - chosen.frame <= s.chain_max:
+            H_chain = feats.chain(chain_frames(cf, chosen.frame, s.chain_links), seed)
             row["chain_disagreement_px"] = chain_disagreement_px(np.linalg.inv(chosen.H_to_contact), H_chain, box_c)
-            if row["chain_disagreement_px"] > max_chain_disagreement_px:
+            if row["chain_disagreement_px"] > s.max_chain_disagreement_px:
                 row["rejected"] = "chain_disagreement"
                 rejected["chain_disagreement"] += 1
                 pool.remove(chosen)
@@ -222,15 +219,9 @@ def find_view(feats: RegionFeatures, cf: int, box_c: Box, pools: CandidatePools,
               seed: int) -> FoundView:
     """The pre-contact view of the object: the candidates registered and scored (``gather_views``),
     then the annotated or clearest agreeing one that a chain of estimates confirms (``select_view``)."""
-    regs, rows, path = gather_views(
-        feats, cf, box_c, pools.first, pools.near, pools.annotated, seed=seed, local_scale=s.local_scale,
-        chain_step=s.chain_step, min_box_iou=s.min_box_iou, views_scored=s.views_scored,
-        max_candidates=s.max_candidates, spacing=s.spacing, separation=s.separation,
-        min_agreement=s.min_agreement, sharpness_tolerance=s.sharpness_tolerance, fuse_radius=s.fuse_radius)
-    chosen, why, rejected, views = select_view(
-        [r.view for r in regs], rows, feats, cf, box_c, annotated=pools.annotated, seed=seed,
-        min_agreement=s.min_agreement, sharpness_tolerance=s.sharpness_tolerance, chain_max=s.chain_max,
-        chain_links=s.chain_links, max_chain_disagreement_px=s.max_chain_disagreement_px)
+    regs, rows, path = gather_views(feats, cf, box_c, pools.first, pools.near, pools.annotated, s, seed=seed)
+    chosen, why, rejected, views = select_view([r.view for r in regs], rows, feats, cf, box_c, s,
+                                               annotated=pools.annotated, seed=seed)
     reg = next((r for r in regs if r.view is chosen), None)
     return FoundView(chosen, reg, why, rejected, views, rows, path)
 

@@ -3,6 +3,8 @@ footprint's later views (egomine.mining.plate.footprint_views), on a synthetic m
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
@@ -11,11 +13,15 @@ from egomine.geometry.homography import HomographyLimits, homography_error_px
 from egomine.mining.contact import grasp_points
 from egomine.mining.plate import PlateConfig, footprint_views, object_mask, plate_config
 from egomine.mining.precontact import HomographyConfig, RegionFeatures
-from egomine.mining.views import gather_views, register_views, select_view, view_numbers
+from egomine.mining.views import ViewSearch, gather_views, register_views, select_view, view_numbers
 from egomine.types import FrameDetections, ObjectDetection
 
 SIZE = (456, 256)
 TOOL = (200.0, 110.0, 260.0, 130.0)
+# The view search these tests run with (in frames).
+SEARCH = ViewSearch(local_scale=3.0, chain_step=6, min_box_iou=0.5, views_scored=2, max_candidates=4, spacing=3,
+                    separation=2, min_agreement=0.8, sharpness_tolerance=0.5, chain_max=60, chain_links=2,
+                    max_chain_disagreement_px=4.0, fuse_radius=0)
 
 
 def _shift(f: int) -> np.ndarray:
@@ -74,16 +80,13 @@ def test_the_chosen_view_is_an_agreeing_one_never_the_one_with_a_hand_over_the_t
 
     views = [r.view for r in regs]
     score_views(views, {v.frame: source.read(v.frame) for v in views}, min_separation=2)
-    chosen, why, rejected, left = select_view(views, rows, feats, 100, TOOL, annotated=[], seed=0,
-                                              min_agreement=0.8, sharpness_tolerance=0.5, chain_max=60,
-                                              chain_links=2, max_chain_disagreement_px=4.0)
+    chosen, why, rejected, left = select_view(views, rows, feats, 100, TOOL, SEARCH, annotated=[], seed=0)
     assert chosen is not None and chosen.frame == 93 and why == "agreeing_view"
     assert {r["frame"]: r.get("agreement") for r in rows}[96] < 0.8
     assert "chain_disagreement_px" in next(r for r in rows if r["frame"] == 93)
     # An impossible chain tolerance rejects every view in turn.
-    none, _, rej, left = select_view(views, rows, feats, 100, TOOL, annotated=[], seed=0, min_agreement=0.8,
-                                     sharpness_tolerance=0.5, chain_max=60, chain_links=2,
-                                     max_chain_disagreement_px=-1.0)
+    none, _, rej, left = select_view(views, rows, feats, 100, TOOL, replace(SEARCH, max_chain_disagreement_px=-1.0),
+                                     annotated=[], seed=0)
     assert none is None and rej["chain_disagreement"] >= 1
 
 
@@ -117,9 +120,7 @@ def test_views_disagreeing_at_first_make_the_rest_of_the_pool_registered():
     source.covered = {96}
     feats = _feats(source)
     first = [(f, TOOL) for f in (96, 93, 90)]
-    regs, rows, path = gather_views(feats, 100, TOOL, first, [], [], seed=0, local_scale=3.0, chain_step=6,
-                                    min_box_iou=0.5, views_scored=2, max_candidates=4, spacing=3,
-                                    separation=2, min_agreement=0.8, sharpness_tolerance=0.5)
+    regs, rows, path = gather_views(feats, 100, TOOL, first, [], [], SEARCH, seed=0)
     # 96 (a hand over the tool) and 93 disagree, so 90 is registered too, and 93 agrees with it.
     assert path == "clear_of_hands" and [r.view.frame for r in regs] == [96, 93, 90]
     assert all(r.view.agreement is not None for r in regs)
@@ -130,9 +131,8 @@ def test_views_disagreeing_at_first_make_the_rest_of_the_pool_registered():
 def test_where_no_view_clear_of_hands_registers_the_views_near_the_hand_are_tried():
     feats = _feats(_Source())
     near = [(f, TOOL) for f in (90, 88, 86, 84, 82)]
-    regs, rows, path = gather_views(feats, 100, TOOL, [], near, [], seed=0, local_scale=3.0, chain_step=6,
-                                    min_box_iou=0.5, views_scored=2, max_candidates=2, spacing=4,
-                                    separation=2, min_agreement=0.8, sharpness_tolerance=0.5)
+    regs, rows, path = gather_views(feats, 100, TOOL, [], near, [], replace(SEARCH, max_candidates=2, spacing=4),
+                                    seed=0)
     # Spread in time (at most 2, at least 4 frames apart), nearest first.
     assert path == "hand_near" and [r.view.frame for r in regs] == [90, 86]
 
