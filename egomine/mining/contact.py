@@ -132,8 +132,6 @@ def grip_region(image: np.ndarray, mask: np.ndarray, solid: np.ndarray, clear_ta
     """Where the grasp points may lie: ``solid`` without the holes the object's own colours enclose
     (``enclosed_holes``; ``clear_tau`` 0: ``solid`` itself). A handle coloured like the table is not
     enclosed, and keeps its points."""
-    if clear_tau <= 0:
-        return solid
     return solid & ~enclosed_holes(image, mask, clear_tau)
 
 
