@@ -84,6 +84,19 @@ def mask_box(mask: np.ndarray) -> Box | None:
     return (float(xs.min()) - 0.5, float(ys.min()) - 0.5, float(xs.max()) + 0.5, float(ys.max()) + 0.5)
 
 
+def mask_window(mask: np.ndarray, pad: int) -> tuple[slice, slice] | None:
+    """The mask's bounding rows and columns grown by ``pad`` pixels (clipped to the array), as an
+    index (``mask[win]``), or None when the mask is empty. An operation that reaches at most ``pad``
+    pixels from the mask gives the same result on the window as on the whole frame, at its cost."""
+    m = as_mask(mask)
+    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+    if len(rows) == 0:
+        return None
+    h, w = m.shape
+    return (slice(max(0, rows[0] - pad), min(h, rows[-1] + pad + 1)),
+            slice(max(0, cols[0] - pad), min(w, cols[-1] + pad + 1)))
+
+
 def mask_box_iou(mask: np.ndarray, box: Box) -> float:
     """IoU of the mask's own tight box with ``box`` (0 for an empty mask): how much of a detector's
     box the mask spans, and where."""

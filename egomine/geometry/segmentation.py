@@ -15,7 +15,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from egomine.geometry.masks import dilate, erode, largest_component, main_components
+from egomine.geometry.masks import dilate, erode, largest_component, main_components, mask_window
 from egomine.geometry.sampling import interior, snap_into_mask
 from egomine.timing import timed
 from egomine.types import Box
@@ -269,12 +269,16 @@ def object_coloured(image: np.ndarray, mask: np.ndarray, k: int = 4, ring_px: in
     handle's hole is a few dozen pixels of table inside the mask, and with them among the mask's own
     colours it stays. The mask itself when either has too few pixels or nothing would be left."""
     image = _check_image(image)
-    m = np.asarray(mask, bool)
-    lab = cv2.cvtColor(image, cv2.COLOR_BGR2LAB).astype(np.float32)
+    full = np.asarray(mask, bool)
+    win = mask_window(full, ring_px + 2)  # the ring reaches ring_px + 1 px: the same pixels, in order
+    if win is None:
+        return full.copy()
+    m = full[win]
+    lab = cv2.cvtColor(np.ascontiguousarray(image[win]), cv2.COLOR_BGR2LAB).astype(np.float32)
     ring = dilate(m, ring_px + 1) & ~dilate(m, 1)
     fg, bg = lab[m], lab[ring]
     if len(fg) < 4 * k or len(bg) < 4 * k:
-        return m.copy()
+        return full.copy()
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
     cv2.setRNGSeed(0)  # k-means++ draws from OpenCV's RNG
     if clear_tau > 0:
@@ -288,9 +292,9 @@ def object_coloured(image: np.ndarray, mask: np.ndarray, k: int = 4, ring_px: in
         _, _, cf = cv2.kmeans(fg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
         _, _, cb = cv2.kmeans(bg, k, None, crit, 2, cv2.KMEANS_PP_CENTERS)
     d_fg, d_bg = _nearest_centre(fg, cf), _nearest_centre(fg, cb)
-    out = np.zeros_like(m)
-    out[m] = d_fg < d_bg
-    return out if out.any() else m.copy()
+    out = np.zeros_like(full)
+    out[win][m] = d_fg < d_bg
+    return out if out.any() else full.copy()
 
 
 def segment_in_box(

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from egomine.geometry.masks import fill_holes, largest_contour
+from egomine.geometry.masks import fill_holes, largest_contour, mask_window
 from egomine.geometry.sampling import (
     centre_on_part,
     farthest_point_sampling,
@@ -89,9 +89,15 @@ def wrappable(mask: np.ndarray, width_px: float) -> np.ndarray:
     lies ``width_px / 2`` deep inside the mask. A cup's body near its rim is not thin (its interior
     is near); the loop of its handle, away from the body, is."""
     r = max(1, int(round(width_px)))
-    dist = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    out = np.zeros(mask.shape, bool)
+    win = mask_window(mask, r + 1)  # the dilation reaches r px; a 41 px kernel over a frame cost 6 ms
+    if win is None:
+        return out
+    m = mask[win].astype(np.uint8)
+    dist = cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     deepest = cv2.dilate(dist, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
-    return mask & (deepest < width_px / 2)
+    out[win] = (m > 0) & (deepest < width_px / 2)
+    return out
 
 
 def grasp_from_cover(solid: np.ndarray, hand_mask_contact: np.ndarray, hand_box: Box, H_contact_to_pre: np.ndarray,
