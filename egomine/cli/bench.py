@@ -47,8 +47,15 @@ def cmd_bench_scale(args) -> int:
 def cmd_quality_fit(args) -> int:
     from egomine.bench.quality_fit import fit, write_calibration
 
-    res = fit(Path(args.out), args.presets.split(","), args.videos, args.per_video, args.seed, args.workers,
-              args.keep)
+    try:
+        seeds = [int(v) for v in args.seeds.split(",") if v.strip()]
+    except ValueError:
+        raise SystemExit(f"egomine bench quality-fit: --seeds {args.seeds!r} is not a comma list of integers") from None
+    try:
+        res = fit(Path(args.out), args.presets.split(","), args.videos, args.per_video, seeds, args.workers,
+                  args.keep, per_factor=args.form == "per-factor", l2=args.l2)
+    except ValueError as e:
+        raise SystemExit(f"egomine bench quality-fit: {e}") from None
     print(json.dumps(res, indent=1))
     if args.write:
         write_calibration(res["calibration"])
@@ -96,14 +103,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     sc.set_defaults(func=cmd_bench_scale)
 
     qf = parts.add_parser("quality-fit", help="fit the quality calibration on synthetic ground truth "
-                          "(its own seed) and print it", description="Fit the quality calibration on synthetic "
-                          "ground truth (egomine.bench.quality_fit): mine a calibration set with its own seed, "
-                          "fit the quality score on its samples' factors and print the calibration; --write "
-                          "ships it. The quality stage's VERSION must be bumped with a new calibration.")
+                          "(its own seeds) and print it", description="Fit the quality calibration on synthetic "
+                          "ground truth (egomine.bench.quality_fit): mine a calibration set for each of its own "
+                          "seeds, fit the quality score on its samples' scored factors and print the calibration; "
+                          "--write ships it. The quality stage's VERSION must be bumped with a new calibration.")
     qf.add_argument("--presets", default="easy,hard,wild")
-    qf.add_argument("--videos", type=int, default=10, help="per preset (10 x 4: about 5 minutes on 2 cores)")
+    qf.add_argument("--videos", type=int, default=10, help="per preset and seed (10 x 4: about 5 minutes a seed on 2 cores)")
     qf.add_argument("--per-video", type=int, default=4)
-    qf.add_argument("--seed", type=int, default=11, help="never the benchmark's seed (1)")
+    qf.add_argument("--seeds", default="11,7,13", help="comma list; never the benchmark's seed (1)")
+    qf.add_argument("--form", choices=("geometric", "per-factor"), default="geometric",
+                    help="a logistic of the scored factors' geometric mean (two parameters), or a weight per factor")
+    qf.add_argument("--l2", type=float, default=None, help="L2 shrinkage (default 1 for geometric, 3 per factor)")
     qf.add_argument("--workers", type=int, default=2)
     qf.add_argument("--keep", type=float, default=0.9, help="share of right samples the default threshold keeps")
     qf.add_argument("--out", default=".egomine/quality-fit")

@@ -1,5 +1,5 @@
-"""The calibrated quality: a logistic of the scored factors' geometric mean, fitted on synthetic
-ground truth (``egomine bench quality-fit``) and shipped as ``egomine/data/quality_calibration.json``."""
+"""The calibrated quality: a logistic of the scored factors' geometric mean (or of each factor's
+logarithm), fitted on synthetic ground truth (``egomine bench quality-fit``) and shipped as ``egomine/data/quality_calibration.json``."""
 
 from __future__ import annotations
 
@@ -44,9 +44,10 @@ def load_calibration() -> dict | None:
 def fit_calibration(rows: list[tuple[dict[str, float], bool]], l2: float = 1.0, iters: int = 50,
                     per_factor: bool = False) -> dict:
     """L2-regularised logistic regression of "right" (Newton steps; numpy only). ``rows``: (factors,
-    right) per sample. By default on the log of the scored factors' geometric mean alone, {"bias", "slope"}: fitted
-    per factor ({"bias", "weights"}, ``per_factor``) on a few dozen samples it ranked the samples of
-    a preset left out of the fit worse than the plain mean (egomine.bench.quality_fit)."""
+    right) per sample. By default on the log of the scored factors' geometric mean alone ({"bias",
+    "slope"}: what ``egomine bench quality-fit`` ships); ``per_factor``: a weight per factor's
+    logarithm ({"bias", "weights"}), which ranked the bench's samples no better
+    (egomine.bench.quality_fit)."""
     import numpy as np
 
     if not per_factor:

@@ -69,6 +69,29 @@ def test_estimators_self_reports_do_not_move_the_score():
     assert q.quality({**judged, "graspable_stability": 0.1}, cal) < q.quality(judged, cal)
 
 
+def test_the_shipped_calibration_weighs_only_the_scored_factors():
+    # A weight for an estimator's self-report would let it move the score (see the test above).
+    from egomine.quality.factors import SCORED
+
+    cal = q.load_calibration()
+    if cal is None:
+        pytest.skip("no calibration shipped")
+    names = set(cal["weights"]) if "weights" in cal else set()
+    assert names <= SCORED
+    if names:
+        # The recomputed checks that judge the masks themselves carry weight of the right sign.
+        assert cal["weights"]["graspable_stability"] > 0 and cal["weights"]["mask_spans_box"] > 0
+    assert 1 not in cal.get("fitted_on", {}).get("seeds", [])  # never the benchmark's own seed
+
+
+def test_the_fit_refuses_the_benchmarks_seed(tmp_path):
+    from egomine.bench.quality_fit import fit
+
+    with pytest.raises(ValueError, match="benchmark"):
+        fit(tmp_path, ["easy"], 1, 1, [11, 1], workers=1, keep=0.9)
+    assert not any(tmp_path.iterdir())  # refused before generating anything
+
+
 # The quality stage's records hold the score computed with the shipped calibration: a new
 # calibration must come with a new stage VERSION, or old stores would keep old scores.
 CALIBRATION_VERSIONS = {
@@ -83,6 +106,7 @@ CALIBRATION_VERSIONS = {
     "f2f25770476a6660": 13,  # the same set, mined with the contact object the offsets keep pointing at (contact v7)
     "bafa955236ffa0fc": 14,  # the same seed, its wild clips regenerated with correlated detector jitter (Preset.jitter_correlation)
     "0c076f6633037882": 15,  # the same set, its stability check finishing masks as segment v6 does (holes, see-through)
+    "5286fb816bce5353": 16,  # seeds 11, 7 and 13, 10 x 4 a preset (342 samples): the threshold from three times the samples
 }
 
 
