@@ -51,6 +51,7 @@ class VerbRow:
     affordance: str | None = None
     as_object: frozenset[str] | None = frozenset()  # None: every tool
     source: bool = False
+    objects: frozenset[str] = frozenset()  # what the narration must name for the row to count (empty: anything)
 
     def fits(self, tool: str) -> bool:
         return self.tools is None or tool in self.tools
@@ -147,7 +148,8 @@ def verb_from(row: Mapping[str, object], role: str | None = None) -> VerbRow:
         verb_class=_int(row.get("verb_class"), -1), verb=verb, instances=frozenset(({verb} if "*" in words else set()) | set(words) - {"*"}),
         whole_class="*" in words, role=role, tools=tools, affordance=affordance,
         as_object=_tool_set(row.get("as_object")),
-        source=str(row.get("source") or "").strip().lower() in ("yes", "true", "1"))
+        source=str(row.get("source") or "").strip().lower() in ("yes", "true", "1"),
+        objects=frozenset(_words(row.get("objects"))))
 
 
 def _load(path: Path, make) -> list:

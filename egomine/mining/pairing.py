@@ -194,7 +194,7 @@ class Pairer:
                     what = "a release" if role == "release" else "a clean"
                     return self._end(d, n, f"ended_by_{role}", f"{what} of the tool ({n.verb})")
                 _release(later, parsed, nouns)
-            if row is None or not row.fits(tool):
+            if row is None or not row.fits(tool) or not _names_objects(row, n, nouns):
                 continue
             why = self._not_a_use(row, tool, parsed, later)
             if why:
@@ -236,6 +236,15 @@ class Pairer:
             if any(t is not None and t != tool and row.fits(t) for _, t in taken):
                 return f"{n.narration_id} took a likelier instrument"
         return None
+
+
+def _names_objects(row: VerbRow, n: Narration, nouns: list[tuple[str, str | None]]) -> bool:
+    """Whether the narration names one of what ``row`` must act on (its class keys or raw words,
+    or their lemmas: Ego4D's "packets"); any narration where the row names nothing."""
+    if not row.objects:
+        return True
+    words = {k for k, _ in nouns} | _words(n)
+    return any(w in row.objects or lemma(w) in row.objects for w in words)
 
 
 def _words(n: Narration) -> set[str]:

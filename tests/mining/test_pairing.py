@@ -164,10 +164,28 @@ def test_explain_names_each_take_and_its_decision():
     assert text.startswith("V_0") and "paired" in text and "cut onion" in text
 
 
+@pytest.mark.parametrize("classes", [False, True])
+def test_scissors_open_a_bag_by_cutting_it_not_a_drawer(classes):
+    # The row's `objects`: an "open" is the scissors' use only where it names packaging.
+    d = decide(rows((0, "pick up scissors", "pick-up", "scissors"), (1, "open drawer", "open", "drawer"),
+                    (2, "open pasta bag", "open", "bag:pasta"), (4, "put down scissors", "put-down", "scissors")),
+               classes=classes)["V_0"]
+    assert (d.code, d.use.narration_id, d.affordance(vocab.default())) == ("paired", "V_2", "cut")
+    d = decide(rows((0, "pick up scissors", "pick-up", "scissors"), (1, "open drawer", "open", "drawer"),
+                    (3, "put down scissors", "put-down", "scissors")), classes=classes)["V_0"]
+    assert d.use is None and d.code == "ended_by_release"
+
+
 def test_extra_use_verbs_extend_the_table_without_code():
     voc = vocab.default().extended(use_verbs=[{"verb": "whittle", "tools": "knife", "affordance": "cut"}])
     rs = rows((0, "take knife", "take", "knife"), (3, "whittle stick", "whittle", "stick"))
     assert decide(rs)["V_0"].use is None and decide(rs, voc=voc)["V_0"].use.narration_id == "V_1"
+    # An extra row may name what the verb must act on, as the package's rows do.
+    voc = vocab.default().extended(use_verbs=[{"verb": "whittle", "tools": "knife", "affordance": "cut",
+                                               "objects": "stick branch"}])
+    assert decide(rs, voc=voc)["V_0"].use.narration_id == "V_1"
+    rs = rows((0, "take knife", "take", "knife"), (3, "whittle soap", "whittle", "soap"))
+    assert decide(rs, voc=voc)["V_0"].use is None
     with pytest.raises(EgomineError, match=r"extra_use_verbs\[0\]: .*affordance 'slash'"):
         vocab.default().extended(use_verbs=[{"verb": "whittle", "tools": "knife", "affordance": "slash"}])
     with pytest.raises(EgomineError, match=r"extra_use_verbs\[0\]: unknown tool"):
@@ -189,7 +207,7 @@ def test_an_edited_table_changes_the_hash_the_clips_key_includes(tmp_path):
         (tmp_path / name).write_bytes((vocab.DATA / name).read_bytes())
     assert vocab.tables_sha256(tmp_path) == vocab.tables_sha256()
     with open(tmp_path / "tool_use_verbs.csv", "a") as f:
-        f.write("-1,whittle,whittle,knife,cut,,\n")
+        f.write("-1,whittle,whittle,knife,cut,,,\n")
     assert vocab.tables_sha256(tmp_path) != vocab.tables_sha256()
     assert vocab.load_vocabulary(tmp_path).classify("whittle")[1].fits("knife")
 
