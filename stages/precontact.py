@@ -41,6 +41,11 @@ PARAMS = {
     "track_dilate_s": 0.02,  # a frame this near in time to one with a hand near the object is not clean
     "max_candidates": 6,  # views nearest to contact scored, spread in time, whatever the hand boxes say
     "near_margin_s": 0.1,  # views with a hand box near the object are taken at least this long before contact
+    # Where no view clear of hands registers, take one near them (false: skip the take). Bench, seed 1
+    # and 7, 50 a preset: 12 of the 20 samples taken so were not clean views (hand on the tool), 7 of
+    # those 12 right by IoU. Off: wild yield 94 -> 84 and 90 -> 84 %, clean views 87 -> 93 and 91 -> 95 %;
+    # hard yield 98 -> 90 and 96 -> 80 %, clean views 94 -> 100 and 92 -> 100 %; easy unchanged.
+    "hand_near_views": True,
     "chain_step_s": 0.1,  # where too few features span the gap, H is chained through frames this far apart
     "candidate_spacing_s": 0.05,  # at least this far apart
     "views_scored": 2,  # registering stops once this many views passed (each is compared with the other)
@@ -110,7 +115,8 @@ def run(ctx) -> Outcome:
     found = find_view(feats, cf, box_c, pools, search, ctx.seed)
     chosen, rejected, annotated = found.chosen, found.rejected, pools.annotated
     if chosen is None:
-        reason = "views_disagree" if rejected.get("views_disagree") else "homography_rejected"
+        reason = ("views_disagree" if rejected.get("views_disagree") else
+                  "no_clear_view" if not p.hand_near_views and not found.views else "homography_rejected")
         return skip(reason, candidates=len(pools.loose), clear_candidates=len(pools.strict), tried=len(pools.first),
                     **{f"rejected_{k}": v for k, v in rejected.items()})
     f, box_p, H = chosen.frame, chosen.box, np.linalg.inv(chosen.H_to_contact)

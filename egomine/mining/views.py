@@ -113,8 +113,9 @@ def gather_views(feats: RegionFeatures, cf: int, box_c: Box, first: list[tuple[i
     first) until ``views_scored`` pass; where none but an annotated one registers (a hand waiting
     beside a diagonal tool keeps its box on the tool's box for the whole window), ``near`` (frames
     far enough before contact, whatever the boxes say, spread in time), where the pixels alone
-    decide; where the views registered so far disagree (a hand over one of them), the rest of the
-    pool. Returns (views, every candidate's numbers, the path: "clear_of_hands" or "hand_near")."""
+    decide (unless ``s.hand_near`` is off); where the views registered so far disagree (a hand over
+    one of them), the rest of the pool. Returns (views, every candidate's numbers, the path:
+    "clear_of_hands" or "hand_near")."""
     def register(cands: list[tuple[int, Box]], limit: int) -> tuple[list[Registered], list[dict]]:
         return register_views(feats, cf, box_c, cands, seed=seed, local_scale=s.local_scale, chain_step=s.chain_step,
                               min_box_iou=s.min_box_iou, limit=limit, fuse_radius=s.fuse_radius)
@@ -125,7 +126,7 @@ def gather_views(feats: RegionFeatures, cf: int, box_c: Box, first: list[tuple[i
     pool = first
     regs, rows = register(pool, s.views_scored)
     path = "clear_of_hands"
-    if not [r for r in regs if r.view.frame not in annotated]:
+    if s.hand_near and not [r for r in regs if r.view.frame not in annotated]:
         pool = spread([c for c in near if c[0] not in {q[0] for q in pool}], s.max_candidates, s.spacing)
         more, more_rows = register(pool, s.views_scored)
         regs, rows, path = regs + more, rows + more_rows, "hand_near"
@@ -189,6 +190,7 @@ class ViewSearch:
     chain_links: int
     max_chain_disagreement_px: float
     fuse_radius: int  # a view's object box fused from the detections this many frames around it
+    hand_near: bool = True  # where no view clear of hands registers, views near them are tried
 
 
 def view_search(p, rate: float) -> ViewSearch:
@@ -197,7 +199,7 @@ def view_search(p, rate: float) -> ViewSearch:
                       p.max_candidates, max(1, round(p.candidate_spacing_s * rate)),
                       max(1, round(p.agreement_separation_s * rate)), p.min_agreement, p.sharpness_tolerance,
                       round(p.chain_max_s * rate), p.chain_links, p.max_chain_disagreement_px,
-                      round(p.box_fuse_s * rate))
+                      round(p.box_fuse_s * rate), bool(p.hand_near_views))
 
 
 @dataclass

@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "133f1b2a30a505f967f912f525fff28bc1d57927a08ebdce2e1a3756a2f641de"  # clips v4 (a use row may name what its verb acts on: scissors open a bag), quality v16 (calibration fitted on three seeds), segment v6 (no graspable pixel in a hole the object's colours enclose), quality v15 (its check finishes masks as segment does), contact v7 (the offset must point into its object) / v6 and precontact v17 (each view's object box a median over neighbouring frames; no grasp point in a handle's hole), quality VERSION 14 (refit), tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, shard v4
+PINNED = "c983888f56939b7af8e727ce9ac4ab1fd8e1acc8658d3d6ed21c7e873111d77d"  # precontact hand_near_views (a new parameter, default as before), clips v4 (a use row may name what its verb acts on: scissors open a bag), quality v16 (calibration fitted on three seeds), segment v6 (no graspable pixel in a hole the object's colours enclose), quality v15 (its check finishes masks as segment does), contact v7 (the offset must point into its object) / v6 and precontact v17 (each view's object box a median over neighbouring frames; no grasp point in a handle's hole), quality VERSION 14 (refit), tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, shard v4
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

@@ -135,6 +135,9 @@ def test_where_no_view_clear_of_hands_registers_the_views_near_the_hand_are_trie
                                     seed=0)
     # Spread in time (at most 2, at least 4 frames apart), nearest first.
     assert path == "hand_near" and [r.view.frame for r in regs] == [90, 86]
+    # Off (stages.precontact.hand_near_views: false), a take without a clear view gets none.
+    regs, rows, path = gather_views(feats, 100, TOOL, [], near, [], replace(SEARCH, hand_near=False), seed=0)
+    assert regs == [] and rows == [] and path == "clear_of_hands"
 
 
 class _TakenSource(_Source):
