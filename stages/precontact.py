@@ -30,7 +30,7 @@ from egomine.mining.views import candidate_pools, find_view, view_numbers, view_
 from egomine.types import box_area
 
 NAME = "precontact"
-VERSION = 17
+VERSION = 18
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {

@@ -99,8 +99,9 @@ def centre_on_part(points: np.ndarray, mask: np.ndarray, radius_px: int, anchor:
     equals) within ``radius_px``: onto the middle of a thin handle rather than its blurred edge, and
     away from the outline of a wide part. With ``anchor`` (the points' own centre), no farther from
     it than the point is (plus 1 px): a point at the end of a handle moves across it, not into the
-    wide head beyond. A point with no mask pixel that near, or whose target another point already
-    took, stays where it is."""
+    wide head beyond. Points never share a pixel: where another point took a point's target, it
+    takes the best one left (contour points snapped onto one pixel end up side by side on the
+    part). A point with no free mask pixel that near stays where it is."""
     p = _points(points)
     if radius_px <= 0 or len(p) == 0 or not as_mask(mask).any():
         return p.copy()
@@ -117,10 +118,12 @@ def centre_on_part(points: np.ndarray, mask: np.ndarray, radius_px: int, anchor:
         if anchor is not None:
             ax, ay = anchor
             allowed &= np.hypot(xx - ax, yy - ay) <= np.hypot(p[i, 0] - ax, p[i, 1] - ay) + 1.0
-        score = np.where(allowed, dist[y0:y1, x0:x1], 0.0) - 1e-3 * near
+        free = np.array([[(int(a), int(b)) not in taken for a in range(x0, x1)] for b in range(y0, y1)], bool)
+        depth_here = dist[y0:y1, x0:x1]
+        score = np.where(allowed & free & (depth_here > 0), depth_here, -np.inf) - 1e-3 * near
         j = np.unravel_index(int(np.argmax(score)), score.shape)
-        target = (int(xx[j]), int(yy[j]))
-        if dist[target[1], target[0]] > 0 and target not in taken:
+        if np.isfinite(score[j]):
+            target = (int(xx[j]), int(yy[j]))
             out[i] = target
             taken.add(target)
         else:

@@ -17,7 +17,7 @@ from egomine.synth import generate
 DEMO = Path(__file__).resolve().parents[2] / "manifests" / "synthetic.yaml"
 
 # sha256 of the sorted "item stage key" lines below; update only with a VERSION or parameter change.
-PINNED = "c983888f56939b7af8e727ce9ac4ab1fd8e1acc8658d3d6ed21c7e873111d77d"  # precontact hand_near_views (a new parameter, default as before), clips v4 (a use row may name what its verb acts on: scissors open a bag), quality v16 (calibration fitted on three seeds), segment v6 (no graspable pixel in a hole the object's colours enclose), quality v15 (its check finishes masks as segment does), contact v7 (the offset must point into its object) / v6 and precontact v17 (each view's object box a median over neighbouring frames; no grasp point in a handle's hole), quality VERSION 14 (refit), tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, shard v4
+PINNED = "e0005188f502a27de271f7f5112138986478e8f02852476878d41515e9b8395e"  # precontact v18 (grasp points never share a pixel) and hand_near_views (a new parameter, default as before), clips v4 (a use row may name what its verb acts on: scissors open a bag), quality v16 (calibration fitted on three seeds), segment v6 (no graspable pixel in a hole the object's colours enclose), quality v15 (its check finishes masks as segment does), contact v7 (the offset must point into its object) / v6 and precontact v17 (each view's object box a median over neighbouring frames; no grasp point in a handle's hole), quality VERSION 14 (refit), tooluse v3 / functional v4 / correspond v9 (the use point taken only where a correspondence carries it), detect v3, shard v4
 
 
 def _demo_key_lines(tmp_path: Path) -> list[str]:

@@ -128,6 +128,22 @@ def test_points_on_the_edge_of_a_thin_handle_move_to_its_middle_and_stay_distinc
     assert centre_on_part(pts, m, 0).tolist() == pts.tolist()
 
 
+def test_points_snapped_onto_one_pixel_end_up_distinct_on_the_part():
+    # Contour points projected beside a thin handle all snap to its nearest pixel; the grasp points
+    # a trainer and the grasp stage read must not coincide (five on one pixel is one point).
+    from egomine.geometry.sampling import centre_on_part, snap_into_mask
+
+    m = np.zeros((40, 80), bool)
+    m[18:23, 5:75] = True
+    projected = np.array([[40.0, 30.0], [41.0, 31.0], [40.0, 32.0], [39.0, 31.0], [40.0, 31.0]])
+    snapped, _ = snap_into_mask(projected, m, 2)
+    assert len({tuple(p) for p in snapped.tolist()}) < len(snapped)  # the case: they coincide
+    out = centre_on_part(snapped, m, 2, anchor=tuple(snapped.mean(0)))
+    assert len({tuple(p) for p in out.tolist()}) == len(out)
+    assert all(m[int(y), int(x)] for x, y in out)
+    assert np.abs(out - snapped).max() <= 2  # still where the fingers were
+
+
 def test_a_point_near_the_outline_of_a_wide_part_moves_inward():
     from egomine.geometry.sampling import centre_on_part
 
