@@ -107,6 +107,7 @@ CALIBRATION_VERSIONS = {
     "bafa955236ffa0fc": 14,  # the same seed, its wild clips regenerated with correlated detector jitter (Preset.jitter_correlation)
     "0c076f6633037882": 15,  # the same set, its stability check finishing masks as segment v6 does (holes, see-through)
     "5286fb816bce5353": 16,  # seeds 11, 7 and 13, 10 x 4 a preset (342 samples): the threshold from three times the samples
+    "beb7901954b083f9": 17,  # the same seeds, mined with grasp points that never share a pixel (precontact v18)
 }
 
 
