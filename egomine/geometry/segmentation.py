@@ -57,13 +57,10 @@ def _crop_window(shape: tuple[int, ...], box: Box, pad: float) -> tuple[int, int
 
 def mask_score(image: np.ndarray, mask: np.ndarray) -> float:
     """The heuristic quality score of the module docstring, on a crop around the mask."""
-    ys, xs = np.nonzero(mask)
-    if len(xs) == 0:
+    win = mask_window(mask, 8)
+    if win is None:
         return 0.0
-    pad = 8
-    y1, y2 = max(0, ys.min() - pad), min(mask.shape[0], ys.max() + pad + 1)
-    x1, x2 = max(0, xs.min() - pad), min(mask.shape[1], xs.max() + pad + 1)
-    img, m = image[y1:y2, x1:x2], mask[y1:y2, x1:x2]
+    img, m = image[win], mask[win]
     gray = cv2.GaussianBlur(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), (3, 3), 0).astype(np.float32)
     g = cv2.magnitude(cv2.Sobel(gray, cv2.CV_32F, 1, 0), cv2.Sobel(gray, cv2.CV_32F, 0, 1))
     boundary = m & ~erode(m, 1)
@@ -231,12 +228,9 @@ def refine_boundary(
     m = np.asarray(mask, bool)
     if not m.any() or band_px <= 0:
         return m.copy()
-    h, w = m.shape
-    ys, xs = np.nonzero(m)
-    pad = band_px + window_px + 2
-    y1, y2, x1, x2 = max(0, ys.min() - pad), min(h, ys.max() + pad + 1), max(0, xs.min() - pad), min(w, xs.max() + pad + 1)
-    mc = m[y1:y2, x1:x2]
-    lab = cv2.cvtColor(np.ascontiguousarray(image[y1:y2, x1:x2]), cv2.COLOR_BGR2LAB).astype(np.float32)
+    win = mask_window(m, band_px + window_px + 2)
+    mc = m[win]
+    lab = cv2.cvtColor(np.ascontiguousarray(image[win]), cv2.COLOR_BGR2LAB).astype(np.float32)
     core = interior(mc, band_px)
     band = dilate(mc, band_px) & ~core
     background = ~dilate(mc, band_px + 1)
@@ -256,7 +250,7 @@ def refine_boundary(
     out[decide] = alpha[decide] > threshold
     out |= core
     full = np.zeros_like(m)
-    full[y1:y2, x1:x2] = out
+    full[win] = out
     return full
 
 
