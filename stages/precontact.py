@@ -22,11 +22,9 @@ from egomine.geometry.features import default_method
 from egomine.geometry.homography import project_points
 from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.mining import dets
-from egomine.mining.cleanview import HandNearness, hand_track
 from egomine.mining.contact import grasp_on_object
 from egomine.mining.plate import object_mask, plate_config
-from egomine.mining.precontact import RegionFeatures, homography_config
-from egomine.mining.views import candidate_pools, find_view, view_numbers, view_search
+from egomine.mining.views import no_view_reason, pool_numbers, search_precontact, view_numbers
 from egomine.types import box_area
 
 NAME = "precontact"
@@ -97,39 +95,29 @@ def run(ctx) -> Outcome:
     p = ctx.params
     det, con = ctx.inputs["detect"].data, ctx.inputs["contact"].data
     frames, rate = dets.load_window(det, "take"), det["frame_rate"]
-    cf, box_c = con["contact_frame"], tuple(con["object_box"])
-    max_back = round(p.max_back_s * rate)
-    source = ctx.dataset.frames(ctx.item.data["video_id"])
-    track = hand_track(frames, con["side"], max_gap=round(p.track_gap_s * rate))
-    # Pixel distances are given at EPIC's 456 px wide rgb_frames and scale with the frame.
-    near = HandNearness(frames, track, source.size, p.hand_clearance_px * source.size[0] / 456.0,
-                        dilate=round(p.track_dilate_s * rate), side=con["side"])
-    search = view_search(p, rate)
-    # Views clear of every hand and arm first (an annotated one before them), else near_margin_s before contact.
-    pools = candidate_pools(frames, cf, con["side"], box_c, near, ctx.item.data["take"].get("critical_frames"),
-                            max_back=max_back, max_area_ratio=p.max_area_ratio, max_candidates=p.max_candidates,
-                            spacing=search.spacing, near_margin=round(p.near_margin_s * rate))
-    if not pools.loose:
-        return skip("object_never_visible", contact_frame=cf, frames_searched=max_back)
-    feats = RegionFeatures(source, frames, box_c, homography_config(p), track=track)
-    found = find_view(feats, cf, box_c, pools, search, ctx.seed)
-    chosen, rejected, annotated = found.chosen, found.rejected, pools.annotated
-    if chosen is None:
-        reason = ("views_disagree" if rejected.get("views_disagree") else
-                  "no_clear_view" if not p.hand_near_views and not found.views else "homography_rejected")
-        return skip(reason, candidates=len(pools.loose), clear_candidates=len(pools.strict), tried=len(pools.first),
-                    **{f"rejected_{k}": v for k, v in rejected.items()})
-    f, box_p, H = chosen.frame, chosen.box, np.linalg.inv(chosen.H_to_contact)
+    cf = con["contact_frame"]
+    # 1. The clearest clean view before contact, registered to the contact frame.
+    sv = search_precontact(frames, ctx.dataset.frames(ctx.item.data["video_id"]), con,
+                           ctx.item.data["take"].get("critical_frames"), p, rate, ctx.seed)
+    pools, found = sv.pools, sv.found
+    if found is None:
+        return skip("object_never_visible", contact_frame=cf, frames_searched=sv.max_back)
+    if found.chosen is None:
+        return skip(no_view_reason(found, p.hand_near_views), candidates=len(pools.loose),
+                    clear_candidates=len(pools.strict), tried=len(pools.first),
+                    **{f"rejected_{k}": v for k, v in found.rejected.items()})
+    f, box_p, H = found.chosen.frame, found.chosen.box, np.linalg.inv(found.chosen.H_to_contact)
     reg = found.registered
     est, pa, pb = reg.estimate, reg.matches_contact, reg.matches_view  # the inlier matches, for QA
-    img_p = feats.image(f)
-    grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
+    img_p = sv.feats.image(f)
+    # 2. The object there: its footprint against later views, else the segmenter's mask in its box.
     obj_mask, obj_score, source_name, plate_numbers = object_mask(
-        ctx.backend("segment"), feats, cf, f, box_p, box_c, img_p, H, plate_config(p, rate, search.chain_step),
-        ctx.seed)
+        ctx.backend("segment"), sv.feats, cf, f, box_p, tuple(con["object_box"]), img_p, H,
+        plate_config(p, rate, sv.search.chain_step), ctx.seed)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
-    # Where the fingers lie on the object at contact, seen here: the grasp (else contour points snapped in).
+    # 3. Where the fingers lie on the object at contact, seen here: the grasp (else contour points snapped in).
+    grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
     g = grasp_on_object(img_p, obj_mask, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H,
                         grasp, clear_tau=p.grip_clear_tau, erode_px=p.snap_erode_px, min_frac=p.min_cover_frac,
                         centre_px=p.grasp_centre_px)
@@ -138,16 +126,14 @@ def run(ctx) -> Outcome:
         "grasp_points_projected": grasp, "grasp_points": g.points, "points_snapped": g.moved,
         "matches_contact": pa[est.inliers] if len(pa) else [], "matches_pre": pb[est.inliers] if len(pb) else [],
         "object_mask_score": obj_score, "object_mask_source": source_name,
-        "precontact_source": "fho" if f in annotated else "detections", "candidates": found.rows,
+        "precontact_source": "fho" if f in pools.annotated else "detections", "candidates": found.rows,
         "grasp_source": g.source, "covered_px": g.covered_px,
         "view_choice": found.why, "view_path": found.path,
     }
     numbers = view_numbers(reg, found.rows, found.views, p.min_agreement)
-    numbers.update(frames_back=cf - f, candidates=len(pools.loose),
-                   clear_candidates=len(pools.strict), points_snapped=int(np.sum(g.moved)),
+    numbers.update(frames_back=cf - f, points_snapped=int(np.sum(g.moved)), **pool_numbers(pools, f),
                    object_mask_area=int(obj_mask.sum()), grip_area=int(g.grip.sum()), **plate_numbers,
                    object_box_fill=float(obj_mask.sum()) / max(1.0, box_area(box_p)),
                    grasp_from_cover=int(g.source != "snapped_contour"),
-                   annotated_candidates=sum(c[0] in annotated for c in pools.loose),
-                   annotated_precontact=int(f in annotated), **{f"rejected_{k}": v for k, v in rejected.items()})
+                   **{f"rejected_{k}": v for k, v in found.rejected.items()})
     return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(g.solid)}, **numbers)

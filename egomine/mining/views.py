@@ -16,7 +16,7 @@ import numpy as np
 
 from egomine.geometry.homography import check_homography
 from egomine.mining import dets
-from egomine.mining.cleanview import HandNearness, ViewCandidate, choose_view, score_views
+from egomine.mining.cleanview import HandNearness, ViewCandidate, choose_view, hand_track, score_views
 from egomine.mining.critical import annotated_first, annotated_precontact
 from egomine.mining.precontact import (
     STARVED,
@@ -25,6 +25,7 @@ from egomine.mining.precontact import (
     candidate_frames,
     chain_disagreement_px,
     chain_frames,
+    homography_config,
     projected_box,
     spread,
 )
@@ -238,3 +239,54 @@ def view_numbers(chosen: Registered, rows: list[dict], views: list[ViewCandidate
                    reproj_error_px=est.reproj_error_px,
                    views_agreeing=sum(v.agreement is not None and v.agreement >= min_agreement for v in views))
     return numbers
+
+
+@dataclass
+class PrecontactSearch:
+    """The pre-contact view search of one take (``search_precontact``): its candidate pools, the
+    features it computed (their frames are read once, and the stage reuses them) and what it found
+    (None where no candidate frame exists at all)."""
+
+    pools: CandidatePools
+    feats: RegionFeatures
+    found: FoundView | None
+    search: ViewSearch
+    max_back: int  # frames searched back from contact
+
+
+def search_precontact(frames: dict[int, FrameDetections], source, contact: dict, critical: dict | None, p,
+                      rate: float, seed: int) -> PrecontactSearch:
+    """The ``precontact`` stage's view search: the active hand's track (through missed detections),
+    the candidate pools clear of every hand and arm (an annotated frame first, else the near-hand
+    fallback ``near_margin_s`` before contact), and the view registered, scored and chosen
+    (``find_view``). ``contact``: the contact record's data; ``p``: the stage's parameters."""
+    cf, box_c, side = contact["contact_frame"], tuple(contact["object_box"]), contact["side"]
+    max_back = round(p.max_back_s * rate)
+    track = hand_track(frames, side, max_gap=round(p.track_gap_s * rate))
+    # Pixel distances are given at EPIC's 456 px wide rgb_frames and scale with the frame.
+    near = HandNearness(frames, track, source.size, p.hand_clearance_px * source.size[0] / 456.0,
+                        dilate=round(p.track_dilate_s * rate), side=side)
+    search = view_search(p, rate)
+    pools = candidate_pools(frames, cf, side, box_c, near, critical, max_back=max_back,
+                            max_area_ratio=p.max_area_ratio, max_candidates=p.max_candidates,
+                            spacing=search.spacing, near_margin=round(p.near_margin_s * rate))
+    feats = RegionFeatures(source, frames, box_c, homography_config(p), track=track)
+    found = find_view(feats, cf, box_c, pools, search, seed) if pools.loose else None
+    return PrecontactSearch(pools, feats, found, search, max_back)
+
+
+def no_view_reason(found: FoundView, hand_near: bool) -> str:
+    """Why no view was chosen: the registered views disagree, none registered clear of hands with
+    the near-hand fallback off, or no homography passed."""
+    if found.rejected.get("views_disagree"):
+        return "views_disagree"
+    return "no_clear_view" if not hand_near and not found.views else "homography_rejected"
+
+
+def pool_numbers(pools: CandidatePools, frame: int | None = None) -> dict:
+    """The candidate pools' counts for the record (and whether ``frame`` is an annotated one)."""
+    out = {"candidates": len(pools.loose), "clear_candidates": len(pools.strict),
+           "annotated_candidates": sum(c[0] in pools.annotated for c in pools.loose)}
+    if frame is not None:
+        out["annotated_precontact"] = int(frame in pools.annotated)
+    return out

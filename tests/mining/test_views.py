@@ -3,6 +3,7 @@ footprint's later views (egomine.mining.plate.footprint_views), on a synthetic m
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import replace
 
 import cv2
@@ -243,3 +244,31 @@ def test_find_view_chooses_the_agreeing_view_and_names_its_registration():
     carried = projected_box(np.linalg.inv(found.chosen.H_to_contact), TOOL)
     fused, n = dets.fused_box(feats.frames, 93, 100, carried, 3)
     assert found.chosen.box == pytest.approx(fused) and next(r for r in found.rows if r["frame"] == 93)["boxes_fused"] == n
+
+
+def _stage_params(**changes):
+    from types import SimpleNamespace
+
+    from stages.precontact import PARAMS
+
+    return SimpleNamespace(**{**PARAMS, "features": "sift", **changes})
+
+
+def test_the_precontact_search_finds_a_clear_view_before_contact_and_says_why_when_none():
+    from egomine.mining.views import no_view_reason, pool_numbers, search_precontact
+
+    frames = {f: FrameDetections(f, (), (ObjectDetection(TOOL, 0.9),)) for f in range(60, 140)}
+    contact = {"contact_frame": 100, "object_box": TOOL, "side": 1}
+    sv = search_precontact(frames, _Source(), contact, None, _stage_params(), rate=50.0, seed=0)
+    assert sv.found is not None and sv.found.chosen is not None and 0 < 100 - sv.found.chosen.frame <= sv.max_back
+    assert sv.found.path == "clear_of_hands" and sv.search.chain_step == 5  # 0.1 s at 50 fps
+    numbers = pool_numbers(sv.pools, sv.found.chosen.frame)
+    assert numbers["candidates"] >= numbers["clear_candidates"] > 0 and numbers["annotated_precontact"] == 0
+    # No frame before contact where the object is seen: nothing is searched.
+    late = {f: d for f, d in frames.items() if f >= 100}
+    assert search_precontact(late, _Source(), contact, None, _stage_params(), rate=50.0, seed=0).found is None
+    # Why nothing was chosen, as the stage records it.
+    empty = replace(sv.found, chosen=None, views=[], rejected=Counter())
+    assert no_view_reason(empty, hand_near=True) == "homography_rejected"
+    assert no_view_reason(empty, hand_near=False) == "no_clear_view"
+    assert no_view_reason(replace(empty, rejected=Counter(views_disagree=2)), hand_near=False) == "views_disagree"
