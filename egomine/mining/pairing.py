@@ -183,7 +183,11 @@ class Pairer:
             nouns = self.nouns_of(n)
             parsed = self.parse(n, tool, self._same_object(take, n, tool))
             if role == "take":
-                taken = {m.tool for m in parsed.mentions if m.role == "object" and m.tool} or {t for _, t in nouns[:1]}
+                # The first noun stands in for the taken object unless the words give the tool another
+                # role: "remove it on the spoon with the cloth" takes no spoon.
+                elsewhere = any(m.tool == tool and m.role != "object" for m in parsed.mentions)
+                taken = ({m.tool for m in parsed.mentions if m.role == "object" and m.tool}
+                         or (set() if elsewhere else {t for _, t in nouns[:1]}))
                 if tool in taken:
                     return self._end(d, n, "ended_by_retake", f"a new take of a {tool}")
                 later.append((n, nouns))

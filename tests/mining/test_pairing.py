@@ -164,6 +164,25 @@ def test_explain_names_each_take_and_its_decision():
     assert text.startswith("V_0") and "paired" in text and "cut onion" in text
 
 
+def test_a_pour_while_a_spoon_is_held_is_not_its_use():
+    # EPIC's "pour salt" pours from the salt's own container; the spoon then stirs.
+    d = decide(rows((0, "take spoon", "take", "spoon"), (2, "pour salt", "pour", "salt"),
+                    (4, "stir salt", "stir", "salt"), (6, "put down spoon", "put-down", "spoon")))["V_0"]
+    assert (d.code, d.use.narration_id) == ("paired", "V_2")
+
+
+@pytest.mark.parametrize("classes", [False, True])
+def test_a_take_that_gives_the_tool_another_role_is_no_new_take(classes):
+    # EPIC classes "remove-on" as a take; here the spoon is where the cloth wipes, not what is taken.
+    d = decide(rows((0, "take the spoon", "take", "spoon"),
+                    (1, "remove it on the spoon with the cloth", "remove-on", "spoon", "cloth"),
+                    (4, "stir the garlic", "stir", "garlic")), classes=classes)["V_0"]
+    assert (d.code, d.use.narration_id) == ("paired", "V_2")
+    d = decide(rows((0, "take spoon", "take", "spoon"), (1, "take spoon", "take", "spoon"),
+                    (4, "stir the garlic", "stir", "garlic")), classes=classes)["V_0"]
+    assert d.code == "ended_by_retake"
+
+
 @pytest.mark.parametrize("classes", [False, True])
 def test_scissors_open_a_bag_by_cutting_it_not_a_drawer(classes):
     # The row's `objects`: an "open" is the scissors' use only where it names packaging.
@@ -171,6 +190,9 @@ def test_scissors_open_a_bag_by_cutting_it_not_a_drawer(classes):
                     (2, "open pasta bag", "open", "bag:pasta"), (4, "put down scissors", "put-down", "scissors")),
                classes=classes)["V_0"]
     assert (d.code, d.use.narration_id, d.affordance(vocab.default())) == ("paired", "V_2", "cut")
+    d = decide(rows((0, "pick up knife", "pick-up", "knife"), (1, "open leek packaging", "open", "packaging:leek")),
+               classes=classes)["V_0"]
+    assert (d.code, d.use.narration_id, d.affordance(vocab.default())) == ("paired", "V_1", "cut")
     d = decide(rows((0, "pick up scissors", "pick-up", "scissors"), (1, "open drawer", "open", "drawer"),
                     (3, "put down scissors", "put-down", "scissors")), classes=classes)["V_0"]
     assert d.use is None and d.code == "ended_by_release"
@@ -237,7 +259,7 @@ def test_pairing_on_hand_labelled_real_takes():
     _, _, decisions = _epic()
     with open(LABELS) as f:
         labels = list(csv.DictReader(line for line in f if not line.startswith("#")))
-    assert len(labels) >= 80 and {lab["set"] for lab in labels} == {"dev", "heldout", "heldout2", "heldout3"}
+    assert len(labels) >= 80 and {lab["set"] for lab in labels} == {"dev", "heldout", "heldout2", "heldout3", "heldout4"}
     assert len({lab["take_id"] for lab in labels}) == len(labels)  # each take labelled once
     made = correct = wanted = 0
     for lab in labels:  # dev and held-out together
