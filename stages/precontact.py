@@ -24,11 +24,11 @@ from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.mining import dets
 from egomine.mining.contact import grasp_on_object
 from egomine.mining.plate import object_mask, plate_config
-from egomine.mining.views import no_view_reason, pool_numbers, search_precontact, view_numbers
+from egomine.mining.views import neighbour_view, no_view_reason, pool_numbers, search_precontact, view_numbers
 from egomine.types import box_area
 
 NAME = "precontact"
-VERSION = 18
+VERSION = 19
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -129,6 +129,9 @@ def run(ctx) -> Outcome:
         "precontact_source": "fho" if f in pools.annotated else "detections", "candidates": found.rows,
         "grasp_source": g.source, "covered_px": g.covered_px,
         "view_choice": found.why, "view_path": found.path,
+        # The view the chosen one agreed with, registered to it from the features already computed:
+        # where the quality stage re-segments the object (no features computed there anew).
+        "stability_neighbour": neighbour_view(sv.feats, found.chosen, ctx.seed),
     }
     numbers = view_numbers(reg, found.rows, found.views, p.min_agreement)
     numbers.update(frames_back=cf - f, points_snapped=int(np.sum(g.moved)), **pool_numbers(pools, f),

@@ -25,7 +25,7 @@ from egomine.quality.evidence import (
 from egomine.types import box_area, box_intersection
 
 NAME = "quality"
-VERSION = 17
+VERSION = 18
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -84,10 +84,15 @@ def run(ctx) -> Outcome:
     # finished as the segment result was (its see-through and hole settings). Bench, 50 a preset,
     # quality AUC without the finishing -> with it: wild 0.920 -> 0.935 (an older draw 0.920 -> 0.932),
     # hard 0.835 -> 0.857, easy 1.000 both.
+    # The neighbour is the view precontact's chosen view agreed with, where that lies before it and
+    # its homography is stored (precontact computed it from features it had), else the offsets'
+    # frames with a fresh homography.
     offsets = [round(o * det["frame_rate"]) or -1 for o in p.neighbour_offsets_s]
+    nb = pre.get("stability_neighbour")
+    known = {int(nb["frame"]): np.asarray(nb["H_pre_to_neighbour"], np.float64)} if nb else None
     stab = mask_stability(source.read, frames, pf, box, masks, grasp, func, ctx.backend("segment"), cfg,
                           ctx.seed, offsets=offsets, hand_clearance_px=p.hand_clearance_px,
-                          rim_band_px=_rim_band_px(seg_r), finish=finish_settings(seg_r.params))
+                          rim_band_px=_rim_band_px(seg_r), finish=finish_settings(seg_r.params), known=known)
     evidence = {
         "stored_transfer_px": stored_transfer_px(H, pre["matches_contact"], pre["matches_pre"]),
         "photometric_ncc": photometric_agreement(source.read(cf), source.read(pf), H, box, hands_c + hands_p,

@@ -241,6 +241,19 @@ def view_numbers(chosen: Registered, rows: list[dict], views: list[ViewCandidate
     return numbers
 
 
+def neighbour_view(feats: RegionFeatures, chosen: ViewCandidate, seed: int) -> dict | None:
+    """The chosen view's partner (the view it agreed with) where that lies before it, with the
+    homography chosen -> partner from the features both already have (none computed anew), checked
+    against the limits on the chosen box: the quality stage re-segments the object there. None
+    where the partner is later (nearer the hand), absent or its homography fails."""
+    n = chosen.partner
+    if n is None or n >= chosen.frame:
+        return None
+    est, _, _ = feats.homography(chosen.frame, n, seed)
+    reason, _ = check_homography(est, chosen.box, feats.cfg.limits)
+    return None if reason is not None else {"frame": int(n), "H_pre_to_neighbour": est.H}
+
+
 @dataclass
 class PrecontactSearch:
     """The pre-contact view search of one take (``search_precontact``): its candidate pools, the

@@ -73,39 +73,44 @@ def mask_stability(read: Callable[[int], np.ndarray], frames: dict[int, FrameDet
                    box: Box, masks: tuple[np.ndarray, np.ndarray], grasp: np.ndarray, func: np.ndarray,
                    segmenter, cfg: HomographyConfig, seed: int, offsets: Sequence[int] = (-3, -6),
                    hand_clearance_px: float = 3.0, rim_band_px: float = RIM_BAND_PX,
-                   finish: dict | None = None) -> dict:
+                   finish: dict | None = None, known: dict[int, np.ndarray] | None = None) -> dict:
     """Per-part IoU of the stored masks with the masks re-segmented in neighbouring frames.
 
     A neighbour counts when its frame has detections, no hand box comes near the object carried
     there, and a homography from ``frame`` passes the limits. Returns the mean IoUs (nan when no
     neighbour counted) and what happened per neighbour. ``rim_band_px``: as the segment stage split
     the parts (egomine.mining.parts.segment_parts); ``finish``: the keywords of
-    ``egomine.mining.parts.finish_parts`` it finished them with (None: as segmented)."""
+    ``egomine.mining.parts.finish_parts`` it finished them with (None: as segmented); ``known``:
+    neighbours whose homography from ``frame`` is already known (frame -> H), tried instead of
+    ``offsets`` with no features computed."""
     img = read(frame)
     h, w = img.shape[:2]
     hands = [hd.box for hd in frames[frame].hands] if frame in frames else []
     ious_g, ious_f, tried = [], [], {}
-    for d in offsets:
-        n = frame + d
+    for n in list(known) if known else [frame + d for d in offsets]:
         if n not in frames:
             tried[str(n)] = "no_detections"
             continue
         img_n = read(n)
         hands_n = [hd.box for hd in frames[n].hands]
-        est, reason, _, _, _ = masked_homography(img, img_n, box, box, hands, hands_n, cfg, seed)
-        if reason is not None:
-            tried[str(n)] = reason
-            continue
-        box_n = projected_box(est.H, box)
+        if known:
+            H = np.asarray(known[n], np.float64)
+        else:
+            est, reason, _, _, _ = masked_homography(img, img_n, box, box, hands, hands_n, cfg, seed)
+            if reason is not None:
+                tried[str(n)] = reason
+                continue
+            H = est.H
+        box_n = projected_box(H, box)
         if any(box_intersection(box_n, dets.expand_box(b, hand_clearance_px)) for b in hands_n):
             tried[str(n)] = "hand_near_object"
             continue
-        gp, fp = project_points(est.H, grasp), project_points(est.H, func)
+        gp, fp = project_points(H, grasp), project_points(H, func)
         # As the segment stage, without its prior.
         _, _, g, f = segment_parts(segmenter, img_n, gp, fp, box_n, rim_band_px=rim_band_px)
         if finish is not None:
             g, f = finish_parts(img_n, g, f, **finish)
-        back = np.linalg.inv(est.H)
+        back = np.linalg.inv(H)
         warp = [cv2.warpPerspective(m.astype(np.uint8), back, (w, h), flags=cv2.INTER_NEAREST) > 0 for m in (g, f)]
         ious_g.append(mask_iou(warp[0], masks[0]))
         ious_f.append(mask_iou(warp[1], masks[1]))

@@ -272,3 +272,27 @@ def test_the_precontact_search_finds_a_clear_view_before_contact_and_says_why_wh
     assert no_view_reason(empty, hand_near=True) == "homography_rejected"
     assert no_view_reason(empty, hand_near=False) == "no_clear_view"
     assert no_view_reason(replace(empty, rejected=Counter(views_disagree=2)), hand_near=False) == "views_disagree"
+
+
+def test_the_neighbour_for_the_stability_check_is_the_earlier_partner_registered_from_cached_features():
+    from egomine.mining.cleanview import ViewCandidate
+    from egomine.mining.views import neighbour_view
+
+    feats = _feats(_Source())
+    feats.get(93), feats.get(90)  # as the view search left them
+    computed = []
+    real = feats.get
+
+    def get(f):
+        computed.append(f not in feats._cache)
+        return real(f)
+
+    feats.get = get
+    chosen = ViewCandidate(93, TOOL, np.eye(3), partner=90)
+    nb = neighbour_view(feats, chosen, seed=0)
+    assert nb["frame"] == 90 and not any(computed)  # no features computed anew
+    # The camera drifts 0.5 px and 0.25 px a frame: 93 -> 90 moves the image by (1.5, 0.75).
+    H_true = _shift(90) @ np.linalg.inv(_shift(93))
+    assert homography_error_px(nb["H_pre_to_neighbour"], H_true, TOOL) < 0.5
+    assert neighbour_view(feats, ViewCandidate(93, TOOL, np.eye(3), partner=96), seed=0) is None  # later: the hand
+    assert neighbour_view(feats, ViewCandidate(93, TOOL, np.eye(3), partner=None), seed=0) is None

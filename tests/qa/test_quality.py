@@ -160,3 +160,16 @@ def test_the_stability_check_finishes_its_masks_as_the_segment_stage_did():
     assert min(unfinished["graspable_iou"], unfinished["functional_iou"]) < 0.99  # the pixels the stage dropped
     assert finish_settings({}) == {"drop_see_through": False, "colour_clusters": 3, "surround_px": 6,
                                    "graspable_hole_tau": 0.0}  # a record from before: as it was made
+    # A neighbour whose homography precontact stored is used as it is: no features computed there.
+    import egomine.quality.evidence as evidence
+
+    def no_features(*a, **k):
+        raise AssertionError("a known neighbour needs no fresh homography")
+
+    real, evidence.masked_homography = evidence.masked_homography, no_features
+    try:
+        known = mask_stability(lambda f: img.copy(), frames, 40, box, stored, grasp, func, seg, cfg, 1,
+                               offsets=(-3,), finish=settings, known={37: np.eye(3)})
+    finally:
+        evidence.masked_homography = real
+    assert known["neighbours"] == {"37": "ok"} and known["graspable_iou"] == 1.0

@@ -108,6 +108,7 @@ CALIBRATION_VERSIONS = {
     "0c076f6633037882": 15,  # the same set, its stability check finishing masks as segment v6 does (holes, see-through)
     "5286fb816bce5353": 16,  # seeds 11, 7 and 13, 10 x 4 a preset (342 samples): the threshold from three times the samples
     "beb7901954b083f9": 17,  # the same seeds, mined with grasp points that never share a pixel (precontact v18)
+    "9ed31fd2a9deddc2": 18,  # the same seeds, the stability check on the view precontact chose agreeing with (precontact v19)
 }
 
 
