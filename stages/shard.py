@@ -24,7 +24,8 @@ from egomine.shards.index import run_index_path, write_indexed_shards
 from egomine.shards.sample import Sample, encode_jpeg, encode_png, make_label_map
 
 NAME = "shard"
-VERSION = 4  # 3: depth stored; narrations.use is "" (not None) when there is no use clip; 4: functional_method
+VERSION = 5  # 3: depth stored; narrations.use is "" (not None) when there is no use clip; 4: functional_method;
+# 5: the functional point on the functional part (segment's, where it recorded one)
 INPUTS = ("contact", "precontact", "functional", "correspond", "segment", "quality")
 BACKENDS = ("depth",)
 PARAMS = {
@@ -54,7 +55,7 @@ def run(ctx) -> Outcome:
     cx1, cy1, cx2, cy2 = crop_box(union_box(con["hand_box"], con["object_box"]), p.crop_margin, (w, h))
     offset = np.array([x1, y1], np.float64)
     grasp = np.asarray(pre["grasp_points"], np.float64)
-    func = np.asarray([cor["point"]], np.float64)
+    func = np.asarray([seg.get("functional_point", cor["point"])], np.float64)
     item = ctx.item.data
     crop = image[y1:y2, x1:x2]
     estimator = ctx.backend("depth")

@@ -29,6 +29,9 @@ def test_demo_produces_shards_whose_labels_overlap_the_truth(mined, synth_root):
     precision = []
     for entry in index:
         s = index.open_sample(entry.sample_id)
+        # The functional point a sample ships lies on its functional part (crop pixels).
+        fx, fy = np.rint(np.asarray(s.meta["points"]["functional"], float).reshape(-1, 2)[0]).astype(int)
+        assert s.label()[fy, fx] == 2
         gt = truth[s.sample_id]
         frame = s.meta["frames"]["precontact"]
         if frame not in gt.precontact_frames:

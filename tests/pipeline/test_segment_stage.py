@@ -51,3 +51,38 @@ def test_the_graspable_part_leaves_out_the_hole_of_a_handle_and_the_functional_p
     assert g[hole].mean() < 0.05  # (a noisy pixel or two of it look like the loop)
     assert g[loop].all() and (g == (g_off & g)).all()  # the loop stays graspable; nothing is added
     assert (f == f_off).all()  # a part's inside may be coloured like the table and is still the object
+
+
+def _fork() -> tuple[np.ndarray, np.ndarray]:
+    """A fork lying flat: a handle, a head and three tines 3 px wide with the table between them,
+    and the object mask GrabCut leaves (the gaps filled)."""
+    rng = np.random.default_rng(4)
+    img = np.clip(np.full((H, W, 3), TABLE) + rng.normal(0, 3, (H, W, 3)), 0, 255).astype(np.uint8)
+    steel = (210, 215, 220)
+    cv2.rectangle(img, (120, 118), (200, 124), (40, 60, 170), -1)  # the handle
+    cv2.rectangle(img, (201, 114), (212, 128), steel, -1)  # the head
+    for y in (114, 120, 126):  # the tines, the table between them
+        cv2.rectangle(img, (213, y), (240, y + 2), steel, -1)
+    obj = np.zeros((H, W), bool)
+    obj[117:126, 119:202] = True
+    obj[113:130, 200:242] = True
+    return img, obj
+
+
+def test_the_functional_point_lies_on_the_functional_part_the_sample_ships():
+    img, obj = _fork()
+    pre = result({"grasp_points": [[150.0, 121.0], [170.0, 121.0]], "precontact_frame": 40,
+                  "object_box": (119.0, 113.0, 241.0, 129.0)}, {"object_mask": mask_to_png(obj)})
+
+    def segment(point):
+        out = run("segment", item=ITEM, inputs={"precontact": pre, "correspond": result({"point": point})},
+                  dataset=Dataset(Frames(200, img)), segmenter=ClassicalSegmenter())
+        assert out.status == "ok", out.reason
+        return out, png_to_mask(out.blobs["functional"])
+
+    out, f = segment([228.0, 124.0])  # between two tines: the table
+    assert not f[124, 228]  # the see-through step dropped the gap from the part
+    x, y = out.data["functional_point"]
+    assert f[int(round(y)), int(round(x))] and np.hypot(x - 228.0, y - 124.0) <= 2.5 and out.numbers["functional_point_moved"] == 1
+    out, f = segment([206.5, 121.0])  # on the head: kept as it is
+    assert list(out.data["functional_point"]) == [206.5, 121.0] and out.numbers["functional_point_moved"] == 0
