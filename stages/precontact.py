@@ -50,6 +50,11 @@ PARAMS = {
     "agreement_separation_s": 0.05,  # a view is compared with views at least this far away in time
     "min_agreement": 0.8,  # NCC of the object region with its best partner view
     "sharpness_tolerance": 0.5,  # views at least half as sharp as the sharpest count as sharp; the nearest wins
+    # ... or the farthest from contact (the reaching hand farther from the tool). Bench, seed 1 and 7,
+    # 50 a preset, on: clean views wild 87 -> 92 and 91 -> 95 %, hard 94 -> 94 and 92 -> 94 %; grasp
+    # points in the part wild 79 -> 77 and 74 -> 82 %; quality AUC wild 0.933 -> 0.894 and 0.842 ->
+    # 0.867, hard 0.875 -> 0.832 and 0.986 -> 0.918.
+    "earliest_view": False,
     "features": default_method(),  # surf when the installed OpenCV has it, else sift; or orb
     "ratio": 0.75,
     "estimator": "magsac",  # ransac | magsac | pycolmap

@@ -197,12 +197,13 @@ def score_views(cands: list[ViewCandidate], images: dict[int, np.ndarray], min_s
         c.agreement, c.partner = best, partner
 
 
-def choose_view(cands: list[ViewCandidate], min_agreement: float, sharpness_tolerance: float
-                ) -> tuple[ViewCandidate | None, str]:
+def choose_view(cands: list[ViewCandidate], min_agreement: float, sharpness_tolerance: float,
+                earliest: bool = False) -> tuple[ViewCandidate | None, str]:
     """The clearest agreeing view: candidates whose agreement is at least ``min_agreement`` (or that
     have no partner to compare with, when they are the only one), then the sharpest, preferring the
     nearest to contact among views within ``sharpness_tolerance`` of the sharpest (less camera
-    motion, the object as it lies when taken). Returns (candidate or None, why)."""
+    motion, the object as it lies when taken), or with ``earliest`` the farthest from it (the
+    reaching hand farther from the tool). Returns (candidate or None, why)."""
     if not cands:
         return None, "no_candidates"
     if len(cands) == 1 or all(c.agreement is None for c in cands):
@@ -212,5 +213,5 @@ def choose_view(cands: list[ViewCandidate], min_agreement: float, sharpness_tole
         return None, "views_disagree"
     top = max(c.sharpness for c in agreeing)
     sharp = [c for c in agreeing if c.sharpness >= (1.0 - sharpness_tolerance) * top]
-    return max(sharp, key=lambda c: c.frame), "agreeing_view"
+    return (min if earliest else max)(sharp, key=lambda c: c.frame), "agreeing_view"
 

@@ -132,7 +132,7 @@ def gather_views(feats: RegionFeatures, cf: int, box_c: Box, first: list[tuple[i
         more, more_rows = register(pool, s.views_scored)
         regs, rows, path = regs + more, rows + more_rows, "hand_near"
     scored(regs)
-    if choose_view([r.view for r in regs], s.min_agreement, s.sharpness_tolerance)[0] is None:
+    if choose_view([r.view for r in regs], s.min_agreement, s.sharpness_tolerance, s.earliest)[0] is None:
         tried = {r["frame"] for r in rows}
         rest = [c for c in pool if c[0] not in tried]
         more, more_rows = register(rest, len(rest))
@@ -152,7 +152,7 @@ def select_view(views: list[ViewCandidate], rows: list[dict], feats: RegionFeatu
     pool, chosen, why = list(views), None, "no_candidates"
     while pool:
         fho = [v for v in pool if v.frame in annotated]
-        chosen, why = (fho[0], "annotated") if fho else choose_view(pool, s.min_agreement, s.sharpness_tolerance)
+        chosen, why = (fho[0], "annotated") if fho else choose_view(pool, s.min_agreement, s.sharpness_tolerance, s.earliest)
         if chosen is None:
             rejected[why] += 1
             break
@@ -192,6 +192,7 @@ class ViewSearch:
     max_chain_disagreement_px: float
     fuse_radius: int  # a view's object box fused from the detections this many frames around it
     hand_near: bool = True  # where no view clear of hands registers, views near them are tried
+    earliest: bool = False  # of the sharp agreeing views the farthest from contact, else the nearest
 
 
 def view_search(p, rate: float) -> ViewSearch:
@@ -200,7 +201,7 @@ def view_search(p, rate: float) -> ViewSearch:
                       p.max_candidates, max(1, round(p.candidate_spacing_s * rate)),
                       max(1, round(p.agreement_separation_s * rate)), p.min_agreement, p.sharpness_tolerance,
                       round(p.chain_max_s * rate), p.chain_links, p.max_chain_disagreement_px,
-                      round(p.box_fuse_s * rate), bool(p.hand_near_views))
+                      round(p.box_fuse_s * rate), bool(p.hand_near_views), bool(p.earliest_view))
 
 
 @dataclass

@@ -144,6 +144,8 @@ def test_choose_view_takes_an_agreeing_view_and_never_an_occluded_one():
         cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), TOOL)
     chosen, why = choose_view(cands, min_agreement=0.8, sharpness_tolerance=0.5)
     assert why == "agreeing_view" and chosen.frame == 20  # the nearest sharp agreeing view, not 30 or 40
+    # With earliest: the sharp agreeing view farthest from contact (frames count toward contact).
+    assert choose_view(cands, min_agreement=0.8, sharpness_tolerance=0.5, earliest=True) == (by[10], "agreeing_view")
     # Views that all disagree give no view at all rather than a guess.
     lone = [ViewCandidate(30, TOOL, np.eye(3)), ViewCandidate(10, TOOL, np.eye(3))]
     score_views(lone, {30: occluded, 10: img}, min_separation=5)

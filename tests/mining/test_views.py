@@ -219,7 +219,8 @@ def test_the_view_search_settings_come_from_the_stage_parameters_in_frames():
     assert s.chain_step == round(p["chain_step_s"] * 50) and s.spacing == round(p["candidate_spacing_s"] * 50)
     assert s.separation == round(p["agreement_separation_s"] * 50) and s.chain_max == round(p["chain_max_s"] * 50)
     assert s.min_agreement == p["min_agreement"] and s.views_scored == p["views_scored"]
-    assert s.fuse_radius == round(p["box_fuse_s"] * 50)
+    assert s.fuse_radius == round(p["box_fuse_s"] * 50) and s.earliest is p["earliest_view"] is False
+    assert view_search(Params({**p, "earliest_view": True}), 50.0).earliest
 
 
 def test_find_view_chooses_the_agreeing_view_and_names_its_registration():
