@@ -205,8 +205,15 @@ class ItemLogger:
         self.log(f"{L.PRECONTACT}/grasp_points", rr.Points2D(_pts(p["grasp_points"]) - o, colors=GRASP_PT_RGB,
                                                              radii=3.0))
         if (cor := self.ok("correspond")) is not None:
-            self.log(f"{L.PRECONTACT}/functional_point", rr.Points2D(_pts(cor.data["point"]) - o, colors=(230, 60, 200),
-                                                                     radii=4.0))
+            # The point the sample ships: on the functional part (segment's), with the carried one in
+            # grey where segment moved it there (a point between a fork's tines).
+            shipped = seg.data.get("functional_point") if seg is not None else None
+            if shipped is not None and list(shipped) != list(cor.data["point"]):
+                self.log(f"{L.PRECONTACT}/functional_point_carried",
+                         rr.Points2D(_pts(cor.data["point"]) - o, colors=(120, 120, 120), radii=2.0))
+            self.log(f"{L.PRECONTACT}/functional_point",
+                     rr.Points2D(_pts(shipped if shipped is not None else cor.data["point"]) - o,
+                                 colors=(230, 60, 200), radii=4.0))
         img = full
         img_c = self.frames.read(p["contact_frame"])
         pa, pb = _pts(p["matches_contact"]), _pts(p["matches_pre"]) + [img_c.shape[1], 0]

@@ -22,8 +22,9 @@ GRASPS2D, GRASP = "grasps2d", "grasp"
 # Plots shown one per view (most telling first); any other per-frame series shares the last view.
 PLOTS_FIRST = ["clearance_px", "hand_cover", "n_inliers", "reproj_error_px"]
 MAX_PLOTS = 6
-LEGEND = ("green graspable · magenta functional · cyan hand · red contact points · white grasp points "
-          "(grey: before snapping) · yellow object box; panes zoom on hand and object (full frames: matches)")
+LEGEND = ("green graspable · magenta functional · cyan hand · red contact points · white grasp points, magenta "
+          "functional point (grey: before snapping onto the part) · yellow object box; panes zoom on hand and "
+          "object (full frames: matches)")
 
 
 def plot_groups(series: dict[str, bool]) -> list[tuple[str, list[str]]]:

@@ -167,3 +167,51 @@ def test_skipped_items_show_why(mined, tmp_path):
 def test_unknown_items_are_a_clear_error(mined, tmp_path):
     with pytest.raises(EgomineError, match="no items match"):
         write_recording(mined, tmp_path / "x.rrd", items=["nope*"])
+
+
+def test_the_precontact_pane_shows_the_functional_point_the_sample_ships(with_grasps, tmp_path, monkeypatch):
+    import numpy as np
+
+    m = with_grasps
+    run, items = manifest_items(m)
+    positions, logged = {}, defaultdict(dict)
+    real_points, real_log = draw.rr.Points2D, draw.ItemLogger.log
+
+    def points(pos, *a, **k):
+        p = real_points(pos, *a, **k)
+        positions[id(p)] = np.asarray(pos, float).reshape(-1, 2)
+        return p
+
+    def log(self, path, archetype, *a, **k):
+        if path in ("precontact/functional_point", "precontact/grasp_points"):
+            logged[self.item.id][path] = positions[id(archetype)]
+        return real_log(self, path, archetype, *a, **k)
+
+    real_ok = draw.ItemLogger.ok
+
+    class Moved:  # segment moved each point a pixel onto its part: the pane must show where it went
+        def __init__(self, r):
+            self.r, self.data = r, {**r.data, "functional_point": [v + 1.0 for v in r.data["functional_point"]]}
+
+        def __getattr__(self, name):
+            return getattr(self.r, name)
+
+    def ok(self, name):
+        r = real_ok(self, name)
+        return Moved(r) if name == "segment" and r is not None else r
+
+    monkeypatch.setattr(draw.rr, "Points2D", points)
+    monkeypatch.setattr(draw.ItemLogger, "log", log)
+    monkeypatch.setattr(draw.ItemLogger, "ok", ok)
+    write_recording(m, tmp_path / "qa.rrd", stride=50)
+    checked = 0
+    for it in items:
+        res = item_results(run, it)
+        if not (res["segment"].ok and "precontact/functional_point" in logged[it.id]):
+            continue
+        # The pane is a zoom: its origin from the grasp points, logged the same way.
+        origin = np.asarray(res["precontact"].data["grasp_points"], float)[0] - logged[it.id]["precontact/grasp_points"][0]
+        shown = logged[it.id]["precontact/functional_point"][0] + origin
+        assert np.allclose(shown, np.asarray(res["segment"].data["functional_point"], float) + 1.0)
+        checked += 1
+    assert checked >= 2
