@@ -25,7 +25,7 @@ from egomine.quality.evidence import (
 from egomine.types import box_area, box_intersection
 
 NAME = "quality"
-VERSION = 18
+VERSION = 19
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {

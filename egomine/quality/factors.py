@@ -15,7 +15,11 @@ of the path taken) stay in the record for inspection: in the geometric mean they
 (rank AUC for "both part IoUs >= 0.5", calibration set, seed 11, easy+hard+wild: 0.69 with them, 0.76
 without; bench set, seed 1: 0.83 -> 0.87, and better on each preset). The geometric mean lets one bad
 factor pull it down hard; recomputed checks weigh double because they test the result rather than
-an estimator's self-report. ``egomine.quality.calibration`` turns it into a probability.
+an estimator's self-report. The stored homography's error on its own matches (``stored_transfer``)
+re-reads the estimator's fit, and is kept out the same way: where the homography passed its limits,
+samples go wrong through their masks, and it ranked them backwards (rank AUC 0.37-0.57 alone on the
+bench's presets and draws); without it the calibration set's pooled AUC went 0.930 -> 0.935, better
+on `wild` in each of its three seeds. ``egomine.quality.calibration`` turns it into a probability.
 """
 
 from __future__ import annotations
@@ -26,9 +30,9 @@ from typing import Any
 NEUTRAL = 0.75  # a check that could not be made neither rewards nor condemns
 FLOOR = 0.02  # so a single zero factor does not erase how good everything else is
 SCORED = frozenset({"graspable_mask_score", "functional_mask_score", "graspable_stability", "functional_stability",
-                    "points_on_object", "prompts_in_masks", "photometric_agreement", "stored_transfer",
+                    "points_on_object", "prompts_in_masks", "photometric_agreement",
                     "view_agreement", "chain_agreement", "mask_spans_box"})
-WEIGHTS = {"stored_transfer": 2.0, "photometric_agreement": 2.0, "prompts_in_masks": 2.0,
+WEIGHTS = {"photometric_agreement": 2.0, "prompts_in_masks": 2.0,
            "graspable_stability": 2.0, "functional_stability": 2.0}
 
 

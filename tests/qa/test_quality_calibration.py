@@ -109,6 +109,7 @@ CALIBRATION_VERSIONS = {
     "5286fb816bce5353": 16,  # seeds 11, 7 and 13, 10 x 4 a preset (342 samples): the threshold from three times the samples
     "beb7901954b083f9": 17,  # the same seeds, mined with grasp points that never share a pixel (precontact v18)
     "9ed31fd2a9deddc2": 18,  # the same seeds, the stability check on the view precontact chose agreeing with (precontact v19)
+    "2d68accef974ca5f": 19,  # the same seeds, stored_transfer no longer scored (it ranked samples backwards)
 }
 
 
