@@ -107,7 +107,7 @@ def centre_on_part(points: np.ndarray, mask: np.ndarray, radius_px: int, anchor:
         return p.copy()
     dist = depth(mask)
     h, w = dist.shape
-    out, taken = p.copy(), set()
+    out, taken = p.copy(), np.zeros((h, w), bool)  # pixels a point already holds
     for i, (x, y) in enumerate(np.rint(p).astype(int)):
         x0, x1, y0, y1 = max(0, x - radius_px), min(w, x + radius_px + 1), max(0, y - radius_px), min(h, y + radius_px + 1)
         if x0 >= x1 or y0 >= y1:
@@ -118,16 +118,14 @@ def centre_on_part(points: np.ndarray, mask: np.ndarray, radius_px: int, anchor:
         if anchor is not None:
             ax, ay = anchor
             allowed &= np.hypot(xx - ax, yy - ay) <= np.hypot(p[i, 0] - ax, p[i, 1] - ay) + 1.0
-        free = np.array([[(int(a), int(b)) not in taken for a in range(x0, x1)] for b in range(y0, y1)], bool)
         depth_here = dist[y0:y1, x0:x1]
-        score = np.where(allowed & free & (depth_here > 0), depth_here, -np.inf) - 1e-3 * near
+        score = np.where(allowed & ~taken[y0:y1, x0:x1] & (depth_here > 0), depth_here, -np.inf) - 1e-3 * near
         j = np.unravel_index(int(np.argmax(score)), score.shape)
         if np.isfinite(score[j]):
-            target = (int(xx[j]), int(yy[j]))
-            out[i] = target
-            taken.add(target)
-        else:
-            taken.add((int(round(p[i, 0])), int(round(p[i, 1]))))
+            out[i] = (int(xx[j]), int(yy[j]))
+            taken[yy[j], xx[j]] = True
+        elif 0 <= y < h and 0 <= x < w:  # it stays, and holds its own pixel
+            taken[y, x] = True
     return out
 
 
