@@ -7,6 +7,8 @@ stage records it in each sample's metadata."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from egomine.engine.context import StageResult
@@ -71,7 +73,8 @@ def run(ctx) -> Outcome:
     det, con, pre_r = ctx.inputs["detect"].data, ctx.inputs["contact"], ctx.inputs["precontact"]
     pre, cor, seg_r = pre_r.data, ctx.inputs["correspond"].data, ctx.inputs["segment"]
     frames = dets.load_window(det, "take")
-    source = ctx.dataset.frames(ctx.item.data["video_id"])
+    # The pre-contact frame serves the stability check and the photometric check: decoded once.
+    read = functools.lru_cache(maxsize=4)(ctx.dataset.frames(ctx.item.data["video_id"]).read)
     pf, cf, box = pre["precontact_frame"], pre["contact_frame"], tuple(pre["object_box"])
     H = np.asarray(pre["H_contact_to_pre"], np.float64)
     masks = (png_to_mask(seg_r.blob("graspable")), png_to_mask(seg_r.blob("functional")))
@@ -90,12 +93,12 @@ def run(ctx) -> Outcome:
     offsets = [round(o * det["frame_rate"]) or -1 for o in p.neighbour_offsets_s]
     nb = pre.get("stability_neighbour")
     known = {int(nb["frame"]): np.asarray(nb["H_pre_to_neighbour"], np.float64)} if nb else None
-    stab = mask_stability(source.read, frames, pf, box, masks, grasp, func, ctx.backend("segment"), cfg,
+    stab = mask_stability(read, frames, pf, box, masks, grasp, func, ctx.backend("segment"), cfg,
                           ctx.seed, offsets=offsets, hand_clearance_px=p.hand_clearance_px,
                           rim_band_px=_rim_band_px(seg_r), finish=finish_settings(seg_r.params), known=known)
     evidence = {
         "stored_transfer_px": stored_transfer_px(H, pre["matches_contact"], pre["matches_pre"]),
-        "photometric_ncc": photometric_agreement(source.read(cf), source.read(pf), H, box, hands_c + hands_p,
+        "photometric_ncc": photometric_agreement(read(cf), read(pf), H, box, hands_c + hands_p,
                                                  cfg.region_scale, cfg.hand_margin_px),
         "hand_overlap": _hand_overlap(frames.get(pf), box),
         "prompts_in_masks": points_in_masks(*masks, grasp, func, p.prompt_tolerance_px),
