@@ -102,7 +102,17 @@ class Pairer:
 
     # -- words --------------------------------------------------------------------------------
     def verb(self, n: Narration) -> tuple[str | None, VerbRow | None]:
-        return self.vocab.classify(n.verb, _key(self.verbs, n.verb_class, n.verb) if self.verbs is not None else None)
+        """(holding role, use row) of the narration's verb. Where the verb column names a verb neither
+        table knows, the narration's own first word is read as its verb, for a use only: EPIC files
+        "use spoon to squeeze out" under squeeze-out and "scoop potatoes onto tray" under bake."""
+        found = self.vocab.classify(n.verb, _key(self.verbs, n.verb_class, n.verb) if self.verbs is not None else None)
+        if found != (None, None):
+            return found
+        first = re.match(r"[a-z]+", n.narration.strip().lower())
+        word = lemma(first.group(0)) if first else ""
+        if not word or word == n.verb.strip().lower().split("-", 1)[0]:
+            return found
+        return None, self.vocab.classify(word, _key(self.verbs, -1, word) if self.verbs is not None else None)[1]
 
     def noun_tool(self, raw: str, class_id: int = -1) -> str | None:
         """The tool a noun names: through its class key where the class file knows it (exactly:

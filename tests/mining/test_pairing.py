@@ -185,6 +185,25 @@ def test_a_take_that_gives_the_tool_another_role_is_no_new_take(classes):
 
 
 @pytest.mark.parametrize("classes", [False, True])
+def test_the_narrations_first_word_is_its_verb_where_the_verb_column_names_none_known(classes):
+    # Real EPIC rows: "use spoon to squeeze out" filed as squeeze-out, "scoop potatoes ..." as bake.
+    d = decide(rows((0, "get spoon", "get", "spoon"), (2, "squeeze plastic bag", "squeeze", "bag"),
+                    (5, "use spoon to squeeze out", "squeeze-out", "spoon")), classes=classes)["V_0"]
+    assert (d.code, d.use.narration_id) == ("paired", "V_2")
+    d = decide(rows((0, "pick up spatula", "pick-up", "spatula"),
+                    (3, "scoop potatoes onto baking tray", "bake", "potato:scoop", "tray")), classes=classes)["V_0"]
+    assert (d.code, d.use.narration_id) == ("paired", "V_1")
+    # Only a use is read so: a first word that is a release or a take ends nothing.
+    d = decide(rows((0, "pick up spatula", "pick-up", "spatula"), (1, "put spatula aside", "look", "spatula"),
+                    (3, "stir onion", "stir", "onion")), classes=classes)["V_0"]
+    assert (d.code, d.use.narration_id) == ("paired", "V_2")
+    # Where the verb column's verb is known, it decides: "open tap" filed as turn-on is no packaging.
+    d = decide(rows((0, "pick up knife", "pick-up", "knife"), (1, "open tap", "turn-on", "tap"),
+                    (3, "put down knife", "put-down", "knife")), classes=classes)["V_0"]
+    assert d.use is None
+
+
+@pytest.mark.parametrize("classes", [False, True])
 def test_scissors_open_a_bag_by_cutting_it_not_a_drawer(classes):
     # The row's `objects`: an "open" is the scissors' use only where it names packaging.
     d = decide(rows((0, "pick up scissors", "pick-up", "scissors"), (1, "open drawer", "open", "drawer"),
