@@ -37,6 +37,10 @@ SKIP = frozenset(
     "a an the some his her its their this that these those another other of and or one two three four five "
     "both all each few more remaining still continue continuing keep then also just".split())
 PRONOUNS = frozenset("it them they".split())
+# EPIC-100 noun categories of things put in or on something, never what they are put into.
+PUT_CATEGORIES = frozenset({"vegetables", "fruits and nuts", "meat and substitute", "prepared food",
+                            "baked goods and grains", "dairy and eggs", "spices and herbs and sauces", "drinks",
+                            "materials", "cleaning equipment and material"})
 MAX_REJECTED = 5
 
 
@@ -204,7 +208,8 @@ class Pairer:
                 continue
             if role in ("release", "clean"):
                 mine = parsed.of(tool)
-                if any(m.role == "object" for m in mine) or (not mine and not _other_object(parsed) and not later):
+                if any(m.role == "object" for m in mine) or (not mine and not _other_object(parsed)
+                                                             and not self._a_thing_put(parsed) and not later):
                     what = "a release" if role == "release" else "a clean"
                     return self._end(d, n, f"ended_by_{role}", f"{what} of the tool ({n.verb})")
                 _release(later, parsed, nouns)
@@ -220,6 +225,18 @@ class Pairer:
             return d
         d.why = "no fitting verb before the video's end"
         return d
+
+    def _a_thing_put(self, parsed: Parsed) -> bool:
+        """Whether a release without an object names what it puts after its preposition: a noun the
+        dataset's class file files as food or material ("put in sugar", "put on oven glove") is
+        what is put, not where, and the release is not of the held tool."""
+        if self.nouns is None:
+            return False
+        for m in parsed.mentions:
+            cid = self.nouns.id_of(m.word)
+            if m.tool is None and cid is not None and self.nouns.categories.get(cid, "") in PUT_CATEGORIES:
+                return True
+        return False
 
     def _end(self, d: Decision, n: Narration, code: str, what: str) -> Decision:
         d.code, d.ended_by = code, n

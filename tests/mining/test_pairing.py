@@ -203,6 +203,28 @@ def test_the_narrations_first_word_is_its_verb_where_the_verb_column_names_none_
     assert d.use is None
 
 
+def test_a_put_of_food_or_a_glove_does_not_release_the_held_tool():
+    # Real rows: "grab spoon / put on oven mitt / spoon salmon", "pick up teaspoon / put in sugar / stir".
+    # EPIC files sugar and gloves as food and material: what is put, not where the tool goes.
+    nouns = ClassTable({1: "spoon", 30: "sugar", 31: "glove", 32: "drawer", 33: "salmon"},
+                       {1: ["teaspoon"], 30: [], 31: ["mitt:oven", "mitt"], 32: [], 33: []},
+                       {1: "cutlery", 30: "spices and herbs and sauces", 31: "materials", 32: "furniture",
+                        33: "meat and substitute"})
+    pairer = Pairer(vocab.default(), VERBS, nouns)
+
+    def use_of(*specs):
+        (d,) = pair_video(pairer, rows(*specs), set(vocab.TOOLS))
+        return d.use.narration_id if d.use else d.code
+
+    assert use_of((0, "pick up teaspoon", "pick-up", "teaspoon"), (2, "put in sugar", "put-in", "sugar"),
+                  (4, "stir coffee", "stir", "coffee")) == "V_2"
+    assert use_of((0, "grab spoon", "grab", "spoon"), (1, "put on oven mitt", "put-on", "mitt:oven"),
+                  (3, "spoon salmon", "spoon", "salmon")) == "V_2"
+    # Where the noun is where things go, the release with no object is still the tool's.
+    assert use_of((0, "pick up teaspoon", "pick-up", "teaspoon"), (2, "put in drawer", "put-in", "drawer"),
+                  (4, "stir coffee", "stir", "coffee")) == "ended_by_release"
+
+
 @pytest.mark.parametrize("classes", [False, True])
 def test_scissors_open_a_bag_by_cutting_it_not_a_drawer(classes):
     # The row's `objects`: an "open" is the scissors' use only where it names packaging.
