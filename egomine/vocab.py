@@ -36,6 +36,7 @@ class Tool:
     epic_class: int | None
     nouns: tuple[str, ...]
     affordance: str
+    parts_along: bool = False  # handle and head one after the other along the axis (tools.csv `parts`)
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,10 @@ def tool_from(row: Mapping[str, object]) -> Tool:
     if affordance not in AFFORDANCES:
         raise ValueError(f"affordance {affordance!r} of {name!r} is not one of {', '.join(AFFORDANCES)}")
     nouns = tuple(dict.fromkeys([name, *_words(row.get("nouns"))]))
-    return Tool(name, _int(row.get("epic_class"), None), nouns, affordance)
+    parts = str(row.get("parts") or "").strip().lower()
+    if parts not in ("", "along"):
+        raise ValueError(f"parts {parts!r} of {name!r} is neither 'along' nor empty")
+    return Tool(name, _int(row.get("epic_class"), None), nouns, affordance, parts == "along")
 
 
 def verb_from(row: Mapping[str, object], role: str | None = None) -> VerbRow:

@@ -95,7 +95,7 @@ def run(ctx) -> Outcome:
     known = {int(nb["frame"]): np.asarray(nb["H_pre_to_neighbour"], np.float64)} if nb else None
     stab = mask_stability(read, frames, pf, box, masks, grasp, func, ctx.backend("segment"), cfg,
                           ctx.seed, offsets=offsets, hand_clearance_px=p.hand_clearance_px,
-                          rim_band_px=_rim_band_px(seg_r), finish=finish_settings(seg_r.params), known=known)
+                          rim_band_px=_rim_band_px(seg_r), finish=finish_settings(seg_r.params, ctx.item.data.get("parts", "")), known=known)
     evidence = {
         "stored_transfer_px": stored_transfer_px(H, pre["matches_contact"], pre["matches_pre"]),
         "photometric_ncc": photometric_agreement(read(cf), read(pf), H, box, hands_c + hands_p,

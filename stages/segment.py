@@ -11,7 +11,7 @@ from egomine.geometry.sampling import snap_into_mask
 from egomine.mining.parts import RIM_BAND_PX, finish_parts, finish_settings, segment_parts
 
 NAME = "segment"
-VERSION = 7
+VERSION = 8
 INPUTS = ("precontact", "correspond")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -31,6 +31,12 @@ PARAMS = {
     # graspable IoU median: wild 0.570 -> 0.593 (samples with a part < 0.5: 51 -> 49 %; an older
     # draw of wild 0.613 -> 0.632), hard 0.776 -> 0.783, easy 0.865 -> 0.867; functional unchanged.
     "graspable_hole_tau": 10.0,
+    # A tool whose handle and head lie along it (the clips item's `parts`: knife, spoon, fork,
+    # spatula...) is split anew by a cut across the axis from the grasp points to the functional point
+    # (egomine.mining.parts.axis_split), a slice's width counting this many dE per median width; 0:
+    # the segmenter's split kept. Measured on the mined masks of the bench, 50 a preset, seeds 1 and
+    # 7, part IoU medians graspable / functional: see the README.
+    "axis_width_weight": 10.0,
 }
 
 
@@ -44,7 +50,8 @@ def run(ctx) -> Outcome:
     prior = png_to_mask(ctx.inputs["precontact"].blob("object_mask"))
     g, f, gm, fm = segment_parts(ctx.backend("segment"), image, grasp, func, box, prior,
                                  rim_band_px=ctx.params.rim_band_px)
-    gm, fm = finish_parts(image, gm, fm, **finish_settings(ctx.params))
+    gm, fm = finish_parts(image, gm, fm, grasp=grasp, func=func,
+                          **finish_settings(ctx.params, ctx.item.data.get("parts", "")))
     areas = {"graspable_area": int(gm.sum()), "functional_area": int(fm.sum())}
     if min(areas.values()) < ctx.params.min_part_area_px:
         return skip("empty_mask", **areas, min_part_area_px=ctx.params.min_part_area_px)

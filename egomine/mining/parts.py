@@ -40,24 +40,88 @@ def segment_parts(seg: Segmenter, image: np.ndarray, grasp: np.ndarray, func: np
 
 
 def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarray, *, drop_see_through: bool,
-                 colour_clusters: int, surround_px: int, graspable_hole_tau: float) -> tuple[np.ndarray, np.ndarray]:
+                 colour_clusters: int, surround_px: int, graspable_hole_tau: float, axis_width_weight: float = 0.0,
+                 grasp: np.ndarray | None = None, func: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The part masks as the segment stage keeps them: without the pixels nearer the surroundings'
     colours than the object's (``drop_see_through``: ``object_coloured`` with ``colour_clusters`` and a
-    ring ``surround_px`` wide), and the graspable part without the holes the object's own colours
-    enclose (``egomine.mining.contact.enclosed_holes`` at ``graspable_hole_tau``; 0: kept)."""
+    ring ``surround_px`` wide); with ``axis_width_weight`` > 0 the object split anew by a cut across the
+    axis from the ``grasp`` points to the ``func`` point (``axis_split``: a tool whose handle and head
+    lie along it); and the graspable part without the holes the object's own colours enclose
+    (``egomine.mining.contact.enclosed_holes`` at ``graspable_hole_tau``; 0: kept)."""
     gm, fm = graspable, functional
     if drop_see_through:
         solid = object_coloured(image, gm | fm, k=colour_clusters, ring_px=surround_px)
         gm, fm = gm & solid, fm & solid
+    if axis_width_weight > 0 and grasp is not None and func is not None:
+        cut = axis_split(image, gm | fm, grasp, func, axis_width_weight)
+        if cut is not None:
+            gm, fm = cut
     return gm & ~enclosed_holes(image, gm | fm, graspable_hole_tau), fm
 
 
-def finish_settings(params) -> dict:
-    """The keywords of ``finish_parts`` from a segment result's parameters (a mapping); a record from
-    before a parameter existed gets what it was made without."""
+def finish_settings(params, parts: str = "") -> dict:
+    """The keywords of ``finish_parts`` from a segment result's parameters (a mapping) and the tool's
+    ``parts`` (the clips item's: "along" or empty); a record from before a parameter existed gets what
+    it was made without."""
     return {"drop_see_through": bool(params.get("drop_see_through", False)),
             "colour_clusters": int(params.get("colour_clusters", 3)), "surround_px": int(params.get("surround_px", 6)),
-            "graspable_hole_tau": float(params.get("graspable_hole_tau", 0.0))}
+            "graspable_hole_tau": float(params.get("graspable_hole_tau", 0.0)),
+            "axis_width_weight": float(params.get("axis_width_weight", 0.0)) if parts == "along" else 0.0}
+
+
+def axis_split(image: np.ndarray, obj: np.ndarray, grasp: np.ndarray, func: np.ndarray, width_weight: float
+               ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The object split by a cut across the axis from the grasp points' centroid to the functional
+    point: (graspable side, functional side), or None where the points are too close or leave no room.
+
+    A knife's handle and blade, a spoon's handle and bowl, lie one after the other along the tool, and
+    the geodesic split of a blurred 3-5 px handle leaks along the outline or stops at a rivet. Here
+    each 1 px slice across the axis gets its mean Lab colour and its width (``width_weight`` dE per
+    median width: a bowl is wider than its handle, coloured alike), and the cut, between the grasp
+    points' median and the functional point, is where a two-segment fit of those profiles over the
+    whole object leaves the least squared error: a sustained change, not a glint or a rivet."""
+    g = np.asarray(grasp, np.float64).reshape(-1, 2)
+    f = np.asarray(func, np.float64).reshape(-1, 2)
+    obj = np.asarray(obj, bool)
+    if not len(g) or not len(f) or not obj.any():
+        return None
+    a, b = g.mean(0), f[0]
+    length = float(np.hypot(*(b - a)))
+    if length < 4:
+        return None
+    u = (b - a) / length
+    ys, xs = np.nonzero(obj)
+    t = (xs - a[0]) * u[0] + (ys - a[1]) * u[1]
+    lo, hi = int(np.floor(np.median((g - a) @ u) + 1)) + 1, int(np.floor(length)) - 1
+    bins = np.floor(t).astype(np.int64)
+    first = int(bins.min())
+    bins -= first
+    n = int(bins.max()) + 1
+    lab = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_BGR2LAB).astype(np.float64)[ys, xs]
+    width = np.bincount(bins, minlength=n).astype(np.float64)
+    seen = width > 0
+    feat = np.zeros((n, 4))
+    for c in range(3):
+        feat[seen, c] = np.bincount(bins, weights=lab[:, c], minlength=n)[seen] / width[seen]
+    feat[:, 3] = width_weight * width / max(float(np.median(width[seen])), 1.0)
+    # Prefix sums give every cut's two-segment squared error at once.
+    w = width[:, None]
+    s1, s2, sw = np.cumsum(w * feat, 0), np.cumsum(w * feat * feat, 0), np.cumsum(width)
+    cuts = np.arange(max(lo - first, 1), min(hi - first, n - 1) + 1)
+    cuts = cuts[(sw[cuts - 1] > 0) & (sw[-1] - sw[cuts - 1] > 0)]
+    if not len(cuts):
+        return None
+
+    def sse(m1, m2, m0):
+        return (m2 - m1 * m1 / m0[:, None]).sum(1)
+
+    left = sse(s1[cuts - 1], s2[cuts - 1], sw[cuts - 1])
+    right = sse(s1[-1] - s1[cuts - 1], s2[-1] - s2[cuts - 1], sw[-1] - sw[cuts - 1])
+    cut = int(cuts[int(np.argmin(left + right))])
+    side = bins < cut
+    gm, fm = np.zeros_like(obj), np.zeros_like(obj)
+    gm[ys[side], xs[side]], fm[ys[~side], xs[~side]] = True, True
+    return gm, fm
 
 
 def prompt_points(positives: np.ndarray, negatives: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

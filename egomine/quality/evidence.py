@@ -109,7 +109,7 @@ def mask_stability(read: Callable[[int], np.ndarray], frames: dict[int, FrameDet
         # As the segment stage, without its prior.
         _, _, g, f = segment_parts(segmenter, img_n, gp, fp, box_n, rim_band_px=rim_band_px)
         if finish is not None:
-            g, f = finish_parts(img_n, g, f, **finish)
+            g, f = finish_parts(img_n, g, f, grasp=gp, func=fp, **finish)
         back = np.linalg.inv(H)
         warp = [cv2.warpPerspective(m.astype(np.uint8), back, (w, h), flags=cv2.INTER_NEAREST) > 0 for m in (g, f)]
         ious_g.append(mask_iou(warp[0], masks[0]))

@@ -111,3 +111,77 @@ def test_rim_to_part_leaves_thin_parts_and_end_to_end_parts_alone():
     interior, rim, handle = _cup()
     g, f = rim_to_part(rim | handle, interior, 6.0, seeds_a=np.array([[40.0, 21.0], [35.0, 21.5], [45.0, 21.5]]))
     assert np.array_equal(g, rim | handle) and np.array_equal(f, interior)
+
+
+def _tool_image(head_colour, handle_colour, head_width: int, rivets: bool = False, angle_deg: float = 30.0):
+    """A 5 px handle (x 20..60) then a head (x 60..100) along a line at ``angle_deg``, on a grey table,
+    drawn at 4x and shrunk (blurred edges); returns image, object mask, true handle mask, the axis map."""
+    import cv2
+
+    S = 4
+    big = np.full((160 * S, 200 * S, 3), 128, np.uint8)
+    handle, head = np.zeros(big.shape[:2], np.uint8), np.zeros(big.shape[:2], np.uint8)
+    c, s = np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))
+
+    def pt(x, y):  # tool coordinates (along, across) -> image pixels at 4x
+        return (int((40 + x * c - y * s) * S), int((80 + x * s + y * c) * S))
+
+    def bar(mask, x1, x2, half):
+        cv2.fillConvexPoly(mask, np.array([pt(x1, -half), pt(x2, -half), pt(x2, half), pt(x1, half)]), 1)
+
+    bar(handle, 0, 40, 2.5)
+    bar(head, 40, 80, head_width / 2)
+    big[handle > 0], big[head > 0] = handle_colour, head_colour
+    if rivets:  # bright dots on the handle: a geodesic split stops at them
+        for x in (10, 20, 30):
+            cv2.circle(big, pt(x, 0), S, (235, 235, 235), -1)
+    img = cv2.resize(big, (200, 160), interpolation=cv2.INTER_AREA)
+    obj = cv2.resize(((handle | head) > 0).astype(np.uint8), (200, 160), interpolation=cv2.INTER_AREA) > 0
+    true_handle = cv2.resize(handle, (200, 160), interpolation=cv2.INTER_AREA) > 0
+    return img, obj, true_handle, lambda x, y: np.array(pt(x, y), np.float64) / S
+
+
+def test_axis_split_cuts_where_handle_meets_head_across_the_axis():
+    from egomine.geometry.masks import mask_iou
+    from egomine.mining.parts import axis_split
+
+    # A knife: a brown riveted handle, a grey blade of the same width; grasp points on the handle
+    # (one near its end), the functional point on the blade.
+    img, obj, handle, at = _tool_image((200, 200, 205), (40, 70, 120), 5, rivets=True)
+    grasp = np.array([at(5, 0), at(12, 0), at(25, 0)])
+    g, f = axis_split(img, obj, grasp, at(65, 0), width_weight=10.0)
+    assert mask_iou(g, handle & obj) > 0.85 and mask_iou(f, obj & ~handle) > 0.85
+    assert not (g & f).any() and np.array_equal(g | f, obj)
+    # A spoon: handle and bowl coloured alike, the bowl wider: the width profile finds the joint.
+    img, obj, handle, at = _tool_image((90, 160, 90), (90, 160, 90), 14, angle_deg=-50)
+    g, f = axis_split(img, obj, np.array([at(8, 0), at(18, 0)]), at(62, 0), width_weight=10.0)
+    assert mask_iou(g, handle & obj) > 0.85 and mask_iou(f, obj & ~handle) > 0.85
+    # Points that coincide give no axis: the split is left to the segmenter.
+    assert axis_split(img, obj, np.array([at(30, 0)]), at(30.5, 0), width_weight=10.0) is None
+
+
+def test_finish_parts_splits_along_the_axis_only_for_tools_whose_parts_lie_along_it():
+    from egomine.mining.parts import finish_parts, finish_settings
+
+    img, obj, handle, at = _tool_image((200, 200, 205), (40, 70, 120), 5, rivets=True)
+    grasp, func = np.array([at(5, 0), at(25, 0)]), at(65, 0)
+    # A wrong split: the graspable part reaches far into the blade.
+    wrong_g = obj & np.isin(np.arange(200)[None, :].repeat(160, 0), np.arange(0, 80))
+    params = {"axis_width_weight": 10.0, "graspable_hole_tau": 0.0}
+    g, f = finish_parts(img, wrong_g, obj & ~wrong_g, grasp=grasp, func=func, **finish_settings(params, "along"))
+    assert (g & ~handle).sum() < 0.2 * (wrong_g & ~handle).sum()
+    g2, _ = finish_parts(img, wrong_g, obj & ~wrong_g, grasp=grasp, func=func, **finish_settings(params, ""))
+    assert np.array_equal(g2, wrong_g)  # a cup's parts are the segmenter's
+    assert finish_settings({}, "along")["axis_width_weight"] == 0.0  # a record from before: as it was made
+
+
+def test_the_tool_table_says_which_tools_have_their_parts_along_them():
+    import pytest
+
+    from egomine import vocab
+
+    tools = vocab.default().tools
+    assert all(tools[t].parts_along for t in ("knife", "spoon", "fork", "spatula", "ladle"))
+    assert not any(tools[t].parts_along for t in ("cup", "pan", "scissors", "rolling_pin"))
+    with pytest.raises(ValueError, match="parts"):
+        vocab.tool_from({"tool": "whisk", "affordance": "scoop", "parts": "sideways"})
