@@ -11,7 +11,10 @@ name as the receptacle: the kettle, the milk). The first use within ``max_gap_s`
 
 Roles come from the narration's words: a noun after "with/using/by" is the instrument, after
 "into/in/onto/on/to/over" the receptacle, after "from/off/out of" the source, otherwise the object;
-of two nouns in a row the last is the head ("frying pan" is a pan, "pan lid" a lid).
+of two nouns in a row the last is the head ("frying pan" is a pan, "pan lid" a lid). A release with
+no object ("put in drawer") releases the last thing taken, unless its noun is one the class file
+files as food or material ("put in sugar", "put on oven mitt": what is put, not where). Where the
+verb column names a verb neither table knows, the narration's first word is its verb, for a use.
 """
 
 from __future__ import annotations
