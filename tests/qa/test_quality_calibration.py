@@ -110,6 +110,7 @@ CALIBRATION_VERSIONS = {
     "beb7901954b083f9": 17,  # the same seeds, mined with grasp points that never share a pixel (precontact v18)
     "9ed31fd2a9deddc2": 18,  # the same seeds, the stability check on the view precontact chose agreeing with (precontact v19)
     "2d68accef974ca5f": 19,  # the same seeds, stored_transfer no longer scored (it ranked samples backwards)
+    "fe5469422e5e0bb7": 20,  # the same seeds, refit on segment v8 (parts along a tool split across its axis)
 }
 
 
