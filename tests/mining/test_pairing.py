@@ -301,7 +301,7 @@ def test_pairing_on_hand_labelled_real_takes():
     _, _, decisions = _epic()
     with open(LABELS) as f:
         labels = list(csv.DictReader(line for line in f if not line.startswith("#")))
-    assert len(labels) >= 80 and {lab["set"] for lab in labels} == {"dev", "heldout", "heldout2", "heldout3", "heldout4", "heldout5", "heldout6"}
+    assert len(labels) >= 80 and {lab["set"] for lab in labels} == {"dev", "heldout", "heldout2", "heldout3", "heldout4", "heldout5", "heldout6", "heldout7"}
     assert len({lab["take_id"] for lab in labels}) == len(labels)  # each take labelled once
     made = correct = wanted = 0
     for lab in labels:  # dev and held-out together
