@@ -84,3 +84,12 @@ def test_wild_takes_pair_with_their_true_use(tmp_path):
     assert sorted(items) == sorted(truth) and any(gt.tooluse_narration_id for gt in truth.values())
     for item_id, gt in truth.items():
         assert (items[item_id]["use"] or {}).get("narration_id") == gt.tooluse_narration_id, items[item_id]["pairing"]
+
+
+def test_an_extra_tool_says_whether_its_parts_lie_along_it():
+    # A manifest's extra tool row may carry `parts`; the clips item carries it to segment's axis split.
+    from egomine import vocab
+
+    voc = vocab.default().extended([{"tool": "skewer", "nouns": "skewer", "affordance": "stick", "parts": "along"},
+                                    {"tool": "colander", "nouns": "colander", "affordance": "contain"}])
+    assert voc.tools["skewer"].parts_along and not voc.tools["colander"].parts_along
