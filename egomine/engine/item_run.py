@@ -92,12 +92,13 @@ def retried(status: str, reason: str | None, spec: StageSpec, ok: dict[str, bool
     return reason == "upstream_not_ok" and all(ok[i] for i in spec.inputs if i not in spec.optional and i in ok)
 
 
-def items_from(run: RunContext, rec: ResultRecord) -> list[Item]:
+def items_from(run: RunContext, rec: ResultRecord, data: dict | None = None) -> list[Item]:
     """The items of a dataset stage's record, with their hashes (kept beside the record index:
-    hashing 10,000 items' JSON would be most of a no-op run)."""
+    hashing 10,000 items' JSON would be most of a no-op run). ``data``: the record's data where the
+    caller has read it already (parsing 10,000 items' JSON is a tenth of a no-op run)."""
     if rec.status != "ok":
         return []
-    data = StageResult(run.store, rec).data
+    data = StageResult(run.store, rec).data if data is None else data
     items = [Item(check_item_id(d["id"]), d) for d in data.get("items", [])]
     memo = run.store.root / "index" / "items" / f"{rec.outputs['data']}.json"
     try:

@@ -83,14 +83,16 @@ class RunSummary:
                 t.skipped += 1
             else:
                 t.failed += 1
-            t.cached += cached
-            if not cached:
-                self.computed.add((stage, item_id))
+            where = (stage, item_id)  # one key for the three maps: 10^5 events in a no-op run
+            if cached:
+                t.cached += 1
+            else:
+                self.computed.add(where)
             if reason:
                 t.reasons[reason] += 1
-            keys[(stage, item_id)] = key
-            status[(stage, item_id)] = st
-            tokens[(stage, item_id)] = token
+            keys[where] = key
+            status[where] = st
+            tokens[where] = token
 
     def failed(self) -> list[tuple[str, str]]:
         """(stage, item) of every failed result, in item order; the dataset stage's as (stage, "")."""
@@ -224,9 +226,10 @@ def run_pipeline(
             log.error("%s failed: %s", name, rec.message)
             if fail_fast:
                 raise RunAborted(f"{name} failed: {rec.message}")
-        item_list = items_from(run, rec)
-        if rec.status == "ok":
-            summary.problems = [str(p) for p in StageResult(run.store, rec).data.get("problems", [])]
+        data = StageResult(run.store, rec).data if rec.status == "ok" else None
+        item_list = items_from(run, rec, data)
+        if data is not None:
+            summary.problems = [str(p) for p in data.get("problems", [])]
     chosen = select_items(item_list, items)
     summary.items = len(chosen)
     index = RecordIndex(run.store).load()
