@@ -58,7 +58,7 @@ def test_a_use_that_does_not_name_the_tool_pairs():
                                               ("spoon", "scoop", "food"), ("spoon", "stir", "food"),
                                               ("spatula", "mix", "onion"), ("fork", "mix", "meat"),
                                               ("mug", "pour", "water"), ("cup", "pour", "water"),
-                                              ("fork", "break-up", "fish")])
+                                              ("fork", "break-up", "fish"), ("fork", "serve", "rice")])
 @pytest.mark.parametrize("between", [None, ("open", "fridge"), ("wash", "hand")])
 def test_epic_style_scripts_pair_take_and_use(tool, use, target, between):
     # The synthetic `wild` preset's script: the use names its target only, the put-down follows.
