@@ -37,6 +37,7 @@ class Tool:
     nouns: tuple[str, ...]
     affordance: str
     parts_along: bool = False  # handle and head one after the other along the axis (tools.csv `parts`)
+    solid_head: bool = False  # the functional part has no holes of its own (tools.csv `head`)
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,10 @@ def tool_from(row: Mapping[str, object]) -> Tool:
     parts = str(row.get("parts") or "").strip().lower()
     if parts not in ("", "along"):
         raise ValueError(f"parts {parts!r} of {name!r} is neither 'along' nor empty")
-    return Tool(name, _int(row.get("epic_class"), None), nouns, affordance, parts == "along")
+    head = str(row.get("head") or "").strip().lower()
+    if head not in ("", "solid"):
+        raise ValueError(f"head {head!r} of {name!r} is neither 'solid' nor empty")
+    return Tool(name, _int(row.get("epic_class"), None), nouns, affordance, parts == "along", head == "solid")
 
 
 def verb_from(row: Mapping[str, object], role: str | None = None) -> VerbRow:

@@ -18,13 +18,13 @@ from egomine.mining.pairing import Pairer, pair_video
 from egomine.types import Narration
 
 NAME = "clips"
-VERSION = 8
+VERSION = 9
 SCOPE = "dataset"
 INPUTS = ()
 PARAMS = {
     "max_use_gap_s": 120.0,  # seconds from a take's start to its paired use's start
     "tools": list(vocab.TOOLS),  # tool classes to mine (extra_tools are mined as well)
-    "extra_tools": [],  # rows like egomine/data/tools.csv: {tool, nouns, affordance, parts}
+    "extra_tools": [],  # rows like egomine/data/tools.csv: {tool, nouns, affordance, parts, head}
     "extra_use_verbs": [],  # rows like egomine/data/tool_use_verbs.csv: {verb, instances, tools, ...}
     "tables": vocab.tables_sha256(),  # the package tables' hash (a key input; not meant to be set)
 }
@@ -66,6 +66,7 @@ def run(ctx) -> Outcome:
                 "affordance": d.affordance(voc),
                 # Handle and head one after the other along the tool (egomine.mining.parts.axis_split)
                 "parts": "along" if voc.tools[d.tool].parts_along else "",
+                "head": "solid" if voc.tools[d.tool].solid_head else "",  # no holes of its own
                 "take": _brief(take),
                 "use": _brief(use) if use else None,
                 "pairing": d.record(),

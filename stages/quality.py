@@ -93,9 +93,10 @@ def run(ctx) -> Outcome:
     offsets = [round(o * det["frame_rate"]) or -1 for o in p.neighbour_offsets_s]
     nb = pre.get("stability_neighbour")
     known = {int(nb["frame"]): np.asarray(nb["H_pre_to_neighbour"], np.float64)} if nb else None
+    finish = finish_settings(seg_r.params, ctx.item.data.get("parts", ""), ctx.item.data.get("head", ""))
     stab = mask_stability(read, frames, pf, box, masks, grasp, func, ctx.backend("segment"), cfg,
                           ctx.seed, offsets=offsets, hand_clearance_px=p.hand_clearance_px,
-                          rim_band_px=_rim_band_px(seg_r), finish=finish_settings(seg_r.params, ctx.item.data.get("parts", "")), known=known)
+                          rim_band_px=_rim_band_px(seg_r), finish=finish, known=known)
     evidence = {
         "stored_transfer_px": stored_transfer_px(H, pre["matches_contact"], pre["matches_pre"]),
         "photometric_ncc": photometric_agreement(read(cf), read(pf), H, box, hands_c + hands_p,

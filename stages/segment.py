@@ -11,7 +11,7 @@ from egomine.geometry.sampling import snap_into_mask
 from egomine.mining.parts import RIM_BAND_PX, finish_parts, finish_settings, segment_parts
 
 NAME = "segment"
-VERSION = 8
+VERSION = 9
 INPUTS = ("precontact", "correspond")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -37,6 +37,10 @@ PARAMS = {
     # the segmenter's split kept. Measured on the mined masks of the bench, 50 a preset, seeds 1 and
     # 7, part IoU medians graspable / functional: see the README.
     "axis_width_weight": 10.0,
+    # A tool whose head has no holes of its own (the item's `head`: knife, spoon, ladle...) gets the
+    # holes its functional part encloses filled: a blade's glint, a bowl's highlight, a patch
+    # coloured like the table that the see-through step took out. Measured: see the README.
+    "fill_solid_heads": True,
 }
 
 
@@ -51,7 +55,7 @@ def run(ctx) -> Outcome:
     g, f, gm, fm = segment_parts(ctx.backend("segment"), image, grasp, func, box, prior,
                                  rim_band_px=ctx.params.rim_band_px)
     gm, fm = finish_parts(image, gm, fm, grasp=grasp, func=func,
-                          **finish_settings(ctx.params, ctx.item.data.get("parts", "")))
+                          **finish_settings(ctx.params, ctx.item.data.get("parts", ""), ctx.item.data.get("head", "")))
     areas = {"graspable_area": int(gm.sum()), "functional_area": int(fm.sum())}
     if min(areas.values()) < ctx.params.min_part_area_px:
         return skip("empty_mask", **areas, min_part_area_px=ctx.params.min_part_area_px)

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 
 from egomine.backends.base import Segmenter, SegmentResult
-from egomine.geometry.masks import largest_component
+from egomine.geometry.masks import fill_holes, largest_component
 from egomine.geometry.segmentation import object_coloured
 from egomine.mining.contact import enclosed_holes
 from egomine.types import Box
@@ -41,12 +41,15 @@ def segment_parts(seg: Segmenter, image: np.ndarray, grasp: np.ndarray, func: np
 
 def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarray, *, drop_see_through: bool,
                  colour_clusters: int, surround_px: int, graspable_hole_tau: float, axis_width_weight: float = 0.0,
-                 grasp: np.ndarray | None = None, func: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 fill_functional_holes: bool = False, grasp: np.ndarray | None = None,
+                 func: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The part masks as the segment stage keeps them: without the pixels nearer the surroundings'
     colours than the object's (``drop_see_through``: ``object_coloured`` with ``colour_clusters`` and a
     ring ``surround_px`` wide); with ``axis_width_weight`` > 0 the object split anew by a cut across the
     axis from the ``grasp`` points to the ``func`` point (``axis_split``: a tool whose handle and head
-    lie along it); and the graspable part without the holes the object's own colours enclose
+    lie along it); with ``fill_functional_holes`` the functional part's enclosed holes filled (a
+    solid head: a blade's glint or table-coloured patch the see-through test took out); and the
+    graspable part without the holes the object's own colours enclose
     (``egomine.mining.contact.enclosed_holes`` at ``graspable_hole_tau``; 0: kept)."""
     gm, fm = graspable, functional
     if drop_see_through:
@@ -56,17 +59,20 @@ def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarra
         cut = axis_split(image, gm | fm, grasp, func, axis_width_weight)
         if cut is not None:
             gm, fm = cut
+    if fill_functional_holes and fm.any():
+        fm = fill_holes(fm) & ~gm
     return gm & ~enclosed_holes(image, gm | fm, graspable_hole_tau), fm
 
 
-def finish_settings(params, parts: str = "") -> dict:
+def finish_settings(params, parts: str = "", head: str = "") -> dict:
     """The keywords of ``finish_parts`` from a segment result's parameters (a mapping) and the tool's
-    ``parts`` (the clips item's: "along" or empty); a record from before a parameter existed gets what
-    it was made without."""
+    ``parts`` and ``head`` (the clips item's: "along" or empty, "solid" or empty); a record from
+    before a parameter existed gets what it was made without."""
     return {"drop_see_through": bool(params.get("drop_see_through", False)),
             "colour_clusters": int(params.get("colour_clusters", 3)), "surround_px": int(params.get("surround_px", 6)),
             "graspable_hole_tau": float(params.get("graspable_hole_tau", 0.0)),
-            "axis_width_weight": float(params.get("axis_width_weight", 0.0)) if parts == "along" else 0.0}
+            "axis_width_weight": float(params.get("axis_width_weight", 0.0)) if parts == "along" else 0.0,
+            "fill_functional_holes": bool(params.get("fill_solid_heads", False)) and head == "solid"}
 
 
 def axis_split(image: np.ndarray, obj: np.ndarray, grasp: np.ndarray, func: np.ndarray, width_weight: float

@@ -260,7 +260,7 @@ def test_a_bad_table_row_names_its_file_and_line(tmp_path):
     for name in ("tools.csv", "tool_use_verbs.csv", "holding_verbs.csv"):
         (tmp_path / name).write_bytes((vocab.DATA / name).read_bytes())
     with open(tmp_path / "tools.csv", "a") as f:
-        f.write("sabre,,sabre,slash,\n")
+        f.write("sabre,,sabre,slash,,\n")
     n = len((tmp_path / "tools.csv").read_text().splitlines())
     with pytest.raises(InputError, match=rf"tools.csv:{n}: .*slash"):
         vocab.load_vocabulary(tmp_path)

@@ -185,3 +185,30 @@ def test_the_tool_table_says_which_tools_have_their_parts_along_them():
     assert not any(tools[t].parts_along for t in ("cup", "pan", "scissors", "rolling_pin"))
     with pytest.raises(ValueError, match="parts"):
         vocab.tool_from({"tool": "whisk", "affordance": "scoop", "parts": "sideways"})
+    with pytest.raises(ValueError, match="head"):
+        vocab.tool_from({"tool": "whisk", "affordance": "scoop", "head": "hollow"})
+
+
+def test_a_solid_head_gets_the_holes_its_functional_part_encloses_filled():
+    from egomine import vocab
+    from egomine.mining.parts import finish_parts, finish_settings
+
+    # A blade with a glint the see-through step took out: a hole inside the functional part.
+    img = np.full((60, 100, 3), 128, np.uint8)
+    g = np.zeros((60, 100), bool)
+    g[28:33, 10:40] = True
+    f = np.zeros((60, 100), bool)
+    f[26:35, 40:90] = True
+    f[29:32, 60:66] = False  # the glint
+    base = {"graspable_hole_tau": 0.0, "fill_solid_heads": True}
+    knife = finish_settings(base, "along", "solid")
+    fork = finish_settings(base, "along", "")
+    assert knife["fill_functional_holes"] and not fork["fill_functional_holes"]
+    g1, f1 = finish_parts(img, g, f, **{**knife, "axis_width_weight": 0.0})
+    assert f1[29:32, 60:66].all() and np.array_equal(g1, g)
+    _, f2 = finish_parts(img, g, f, **{**fork, "axis_width_weight": 0.0})  # a fork's tine gaps stay
+    assert np.array_equal(f2, f)
+    assert not finish_settings({}, "along", "solid")["fill_functional_holes"]  # a record from before
+    tools = vocab.default().tools
+    assert tools["knife"].solid_head and tools["spoon"].solid_head
+    assert not any(tools[t].solid_head for t in ("fork", "spatula", "whisk", "cup", "grater"))
