@@ -11,7 +11,7 @@ from egomine.geometry.sampling import snap_into_mask
 from egomine.mining.parts import RIM_BAND_PX, finish_parts, finish_settings, segment_parts
 
 NAME = "segment"
-VERSION = 9
+VERSION = 10
 INPUTS = ("precontact", "correspond")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -54,7 +54,8 @@ def run(ctx) -> Outcome:
     prior = png_to_mask(ctx.inputs["precontact"].blob("object_mask"))
     g, f, gm, fm = segment_parts(ctx.backend("segment"), image, grasp, func, box, prior,
                                  rim_band_px=ctx.params.rim_band_px)
-    gm, fm = finish_parts(image, gm, fm, grasp=grasp, func=func,
+    finished: dict = {}  # whether the axis split cut and how many holes were filled, for the record
+    gm, fm = finish_parts(image, gm, fm, grasp=grasp, func=func, report=finished,
                           **finish_settings(ctx.params, ctx.item.data.get("parts", ""), ctx.item.data.get("head", "")))
     areas = {"graspable_area": int(gm.sum()), "functional_area": int(fm.sum())}
     if min(areas.values()) < ctx.params.min_part_area_px:
@@ -66,4 +67,5 @@ def run(ctx) -> Outcome:
     (point,), (moved,) = snap_into_mask(func, fm, erode_px=0)
     return ok({"graspable_score": g.score, "functional_score": f.score, "box": box, "functional_point": point},
               {"graspable": mask_to_png(gm), "functional": mask_to_png(fm)},
-              graspable_score=g.score, functional_score=f.score, functional_point_moved=int(moved), **areas)
+              graspable_score=g.score, functional_score=f.score, functional_point_moved=int(moved), **areas,
+              **finished)

@@ -42,7 +42,7 @@ def segment_parts(seg: Segmenter, image: np.ndarray, grasp: np.ndarray, func: np
 def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarray, *, drop_see_through: bool,
                  colour_clusters: int, surround_px: int, graspable_hole_tau: float, axis_width_weight: float = 0.0,
                  fill_functional_holes: bool = False, grasp: np.ndarray | None = None,
-                 func: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 func: np.ndarray | None = None, report: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The part masks as the segment stage keeps them: without the pixels nearer the surroundings'
     colours than the object's (``drop_see_through``: ``object_coloured`` with ``colour_clusters`` and a
     ring ``surround_px`` wide); with ``axis_width_weight`` > 0 the object split anew by a cut across the
@@ -50,18 +50,24 @@ def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarra
     lie along it); with ``fill_functional_holes`` the functional part's enclosed holes filled (a
     solid head: a blade's glint or table-coloured patch the see-through test took out); and the
     graspable part without the holes the object's own colours enclose
-    (``egomine.mining.contact.enclosed_holes`` at ``graspable_hole_tau``; 0: kept)."""
+    (``egomine.mining.contact.enclosed_holes`` at ``graspable_hole_tau``; 0: kept). ``report``, where
+    given, gets what the last two steps did (``axis_split``: 1 where the cut was made,
+    ``functional_holes_filled_px``), for the record."""
     gm, fm = graspable, functional
     if drop_see_through:
         solid = object_coloured(image, gm | fm, k=colour_clusters, ring_px=surround_px)
         gm, fm = gm & solid, fm & solid
+    cut = None
     if axis_width_weight > 0 and grasp is not None and func is not None:
         cut = axis_split(image, gm | fm, grasp, func, axis_width_weight)
         if cut is not None:
             gm, fm = cut
+    filled = fm
     if fill_functional_holes and fm.any():
-        fm = fill_holes(fm) & ~gm
-    return gm & ~enclosed_holes(image, gm | fm, graspable_hole_tau), fm
+        filled = fill_holes(fm) & ~gm
+    if report is not None:
+        report.update(axis_split=int(cut is not None), functional_holes_filled_px=int((filled & ~fm).sum()))
+    return gm & ~enclosed_holes(image, gm | filled, graspable_hole_tau), filled
 
 
 def finish_settings(params, parts: str = "", head: str = "") -> dict:

@@ -168,8 +168,10 @@ def test_finish_parts_splits_along_the_axis_only_for_tools_whose_parts_lie_along
     # A wrong split: the graspable part reaches far into the blade.
     wrong_g = obj & np.isin(np.arange(200)[None, :].repeat(160, 0), np.arange(0, 80))
     params = {"axis_width_weight": 10.0, "graspable_hole_tau": 0.0}
-    g, f = finish_parts(img, wrong_g, obj & ~wrong_g, grasp=grasp, func=func, **finish_settings(params, "along"))
-    assert (g & ~handle).sum() < 0.2 * (wrong_g & ~handle).sum()
+    report: dict = {}
+    g, f = finish_parts(img, wrong_g, obj & ~wrong_g, grasp=grasp, func=func, report=report,
+                        **finish_settings(params, "along"))
+    assert (g & ~handle).sum() < 0.2 * (wrong_g & ~handle).sum() and report["axis_split"] == 1
     g2, _ = finish_parts(img, wrong_g, obj & ~wrong_g, grasp=grasp, func=func, **finish_settings(params, ""))
     assert np.array_equal(g2, wrong_g)  # a cup's parts are the segmenter's
     assert finish_settings({}, "along")["axis_width_weight"] == 0.0  # a record from before: as it was made
@@ -204,8 +206,10 @@ def test_a_solid_head_gets_the_holes_its_functional_part_encloses_filled():
     knife = finish_settings(base, "along", "solid")
     fork = finish_settings(base, "along", "")
     assert knife["fill_functional_holes"] and not fork["fill_functional_holes"]
-    g1, f1 = finish_parts(img, g, f, **{**knife, "axis_width_weight": 0.0})
+    report: dict = {}
+    g1, f1 = finish_parts(img, g, f, report=report, **{**knife, "axis_width_weight": 0.0})
     assert f1[29:32, 60:66].all() and np.array_equal(g1, g)
+    assert report == {"axis_split": 0, "functional_holes_filled_px": 18}  # what the segment record keeps
     _, f2 = finish_parts(img, g, f, **{**fork, "axis_width_weight": 0.0})  # a fork's tine gaps stay
     assert np.array_equal(f2, f)
     assert not finish_settings({}, "along", "solid")["fill_functional_holes"]  # a record from before
