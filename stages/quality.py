@@ -93,7 +93,7 @@ def run(ctx) -> Outcome:
     offsets = [round(o * det["frame_rate"]) or -1 for o in p.neighbour_offsets_s]
     nb = pre.get("stability_neighbour")
     known = {int(nb["frame"]): np.asarray(nb["H_pre_to_neighbour"], np.float64)} if nb else None
-    finish = finish_settings(seg_r.params, ctx.item.data.get("parts", ""), ctx.item.data.get("head", ""))
+    finish = finish_settings(seg_r.params, ctx.item.data)
     stab = mask_stability(read, frames, pf, box, masks, grasp, func, ctx.backend("segment"), cfg,
                           ctx.seed, offsets=offsets, hand_clearance_px=p.hand_clearance_px,
                           rim_band_px=_rim_band_px(seg_r), finish=finish, known=known)

@@ -56,7 +56,7 @@ def run(ctx) -> Outcome:
                                  rim_band_px=ctx.params.rim_band_px)
     finished: dict = {}  # whether the axis split cut and how many holes were filled, for the record
     gm, fm = finish_parts(image, gm, fm, grasp=grasp, func=func, report=finished,
-                          **finish_settings(ctx.params, ctx.item.data.get("parts", ""), ctx.item.data.get("head", "")))
+                          **finish_settings(ctx.params, ctx.item.data))
     areas = {"graspable_area": int(gm.sum()), "functional_area": int(fm.sum())}
     if min(areas.values()) < ctx.params.min_part_area_px:
         return skip("empty_mask", **areas, min_part_area_px=ctx.params.min_part_area_px)

@@ -143,12 +143,20 @@ def main_components(mask: np.ndarray, min_frac: float = 0.0, max_gap_px: int = 0
 
 
 def fill_holes(mask: np.ndarray) -> np.ndarray:
-    """Fill the background regions not 4-connected to the image border."""
+    """Fill the background regions not 4-connected to the image border (found on the mask's window
+    grown by a pixel: the background around the mask reaches the window's border as it reaches the
+    image's, so the holes are the same)."""
     m = as_mask(mask)
-    n, labels = cv2.connectedComponents((~m).astype(np.uint8), connectivity=4)
+    win = mask_window(m, 1)
+    if win is None:
+        return m.copy()
+    w = m[win]
+    n, labels = cv2.connectedComponents((~w).astype(np.uint8), connectivity=4)
     border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
     outside = np.isin(labels, border[border > 0])
-    return m | ~outside
+    out = m.copy()
+    out[win] = w | ~outside
+    return out
 
 
 def closest_point_to_mask(

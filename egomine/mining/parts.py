@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import cv2
 import numpy as np
 
 from egomine.backends.base import Segmenter, SegmentResult
-from egomine.geometry.masks import fill_holes, largest_component
+from egomine.geometry.masks import fill_holes, largest_component, mask_window
 from egomine.geometry.segmentation import object_coloured
 from egomine.mining.contact import enclosed_holes
 from egomine.types import Box
@@ -70,10 +72,12 @@ def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarra
     return gm & ~enclosed_holes(image, gm | filled, graspable_hole_tau), filled
 
 
-def finish_settings(params, parts: str = "", head: str = "") -> dict:
-    """The keywords of ``finish_parts`` from a segment result's parameters (a mapping) and the tool's
-    ``parts`` and ``head`` (the clips item's: "along" or empty, "solid" or empty); a record from
-    before a parameter existed gets what it was made without."""
+def finish_settings(params, item: Mapping | None = None) -> dict:
+    """The keywords of ``finish_parts`` from a segment result's parameters (a mapping) and the clips
+    item's description of its tool (``parts``: "along" or empty, ``head``: "solid" or empty); a
+    record from before a parameter existed gets what it was made without."""
+    item = item or {}
+    parts, head = item.get("parts", ""), item.get("head", "")
     return {"drop_see_through": bool(params.get("drop_see_through", False)),
             "colour_clusters": int(params.get("colour_clusters", 3)), "surround_px": int(params.get("surround_px", 6)),
             "graspable_hole_tau": float(params.get("graspable_hole_tau", 0.0)),
@@ -102,14 +106,16 @@ def axis_split(image: np.ndarray, obj: np.ndarray, grasp: np.ndarray, func: np.n
     if length < 4:
         return None
     u = (b - a) / length
-    ys, xs = np.nonzero(obj)
+    win = mask_window(obj, 0)  # the object's pixels are all that is read: Lab on their window only
+    ys, xs = np.nonzero(obj[win])
+    lab = cv2.cvtColor(np.ascontiguousarray(image[win]), cv2.COLOR_BGR2LAB).astype(np.float64)[ys, xs]
+    ys, xs = ys + win[0].start, xs + win[1].start
     t = (xs - a[0]) * u[0] + (ys - a[1]) * u[1]
     lo, hi = int(np.floor(np.median((g - a) @ u) + 1)) + 1, int(np.floor(length)) - 1
     bins = np.floor(t).astype(np.int64)
     first = int(bins.min())
     bins -= first
     n = int(bins.max()) + 1
-    lab = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_BGR2LAB).astype(np.float64)[ys, xs]
     width = np.bincount(bins, minlength=n).astype(np.float64)
     seen = width > 0
     feat = np.zeros((n, 4))

@@ -170,11 +170,11 @@ def test_finish_parts_splits_along_the_axis_only_for_tools_whose_parts_lie_along
     params = {"axis_width_weight": 10.0, "graspable_hole_tau": 0.0}
     report: dict = {}
     g, f = finish_parts(img, wrong_g, obj & ~wrong_g, grasp=grasp, func=func, report=report,
-                        **finish_settings(params, "along"))
+                        **finish_settings(params, {"parts": "along"}))
     assert (g & ~handle).sum() < 0.2 * (wrong_g & ~handle).sum() and report["axis_split"] == 1
-    g2, _ = finish_parts(img, wrong_g, obj & ~wrong_g, grasp=grasp, func=func, **finish_settings(params, ""))
+    g2, _ = finish_parts(img, wrong_g, obj & ~wrong_g, grasp=grasp, func=func, **finish_settings(params, {"parts": ""}))
     assert np.array_equal(g2, wrong_g)  # a cup's parts are the segmenter's
-    assert finish_settings({}, "along")["axis_width_weight"] == 0.0  # a record from before: as it was made
+    assert finish_settings({}, {"parts": "along"})["axis_width_weight"] == 0.0  # a record from before: as it was made
 
 
 def test_the_tool_table_says_which_tools_have_their_parts_along_them():
@@ -203,8 +203,8 @@ def test_a_solid_head_gets_the_holes_its_functional_part_encloses_filled():
     f[26:35, 40:90] = True
     f[29:32, 60:66] = False  # the glint
     base = {"graspable_hole_tau": 0.0, "fill_solid_heads": True}
-    knife = finish_settings(base, "along", "solid")
-    fork = finish_settings(base, "along", "")
+    knife = finish_settings(base, {"parts": "along", "head": "solid"})
+    fork = finish_settings(base, {"parts": "along", "head": ""})
     assert knife["fill_functional_holes"] and not fork["fill_functional_holes"]
     report: dict = {}
     g1, f1 = finish_parts(img, g, f, report=report, **{**knife, "axis_width_weight": 0.0})
@@ -212,7 +212,7 @@ def test_a_solid_head_gets_the_holes_its_functional_part_encloses_filled():
     assert report == {"axis_split": 0, "functional_holes_filled_px": 18}  # what the segment record keeps
     _, f2 = finish_parts(img, g, f, **{**fork, "axis_width_weight": 0.0})  # a fork's tine gaps stay
     assert np.array_equal(f2, f)
-    assert not finish_settings({}, "along", "solid")["fill_functional_holes"]  # a record from before
+    assert not finish_settings({}, {"parts": "along", "head": "solid"})["fill_functional_holes"]  # a record from before
     tools = vocab.default().tools
     assert tools["knife"].solid_head and tools["spoon"].solid_head
     assert not any(tools[t].solid_head for t in ("fork", "spatula", "whisk", "cup", "grater"))
