@@ -28,7 +28,7 @@ from egomine.mining.views import neighbour_view, no_view_reason, pool_numbers, s
 from egomine.types import box_area
 
 NAME = "precontact"
-VERSION = 19
+VERSION = 20
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -85,7 +85,11 @@ PARAMS = {
     "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
     # Object mask seeded by the footprint the object leaves (egomine.mining.plate); off: 0.21 of 0.47 CPU-s
     "plate": False,  # per interaction on wild, no sample median moved on easy or wild (hard: 1 of 50 worse)
-    "plate_min_gap_s": 0.3,  # later views start this long after contact (seconds): the tool is lifted
+    # Later views start this long after contact (seconds): the tool has left its place. At 0.3 s it
+    # was still lifting and the footprint held part of it. Footprint IoU with the true tool, median
+    # over the takes with one, seed 1, 50 a preset, exposure drift taken out (scene_difference):
+    # wild 0.23 -> 0.51, hard 0.24 -> 0.49, easy 0.25 -> 0.67.
+    "plate_min_gap_s": 0.7,
     "plate_views": 2,  # later views the footprint is taken against (both must register)
     "plate_region_scale": 6.0,  # features for the plate homography come from the box scaled by this
     "plate_min_diff": 18.0,  # Lab distance below which a change is noise

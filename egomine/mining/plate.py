@@ -29,23 +29,43 @@ def later_frames(frames: dict[int, FrameDetections], contact_frame: int, min_gap
     return [later[int(round(i))] for i in np.linspace(0, len(later) - 1, k)]
 
 
+def scene_difference(img_pre: np.ndarray, views: list[tuple[np.ndarray, np.ndarray]], box: Box,
+                     margin_px: float) -> np.ndarray:
+    """Per pixel of the pre-contact frame, the smallest Lab distance to any later view warped back
+    onto it (``views``: (image, H_pre_to_view)): high where the object lay and has gone, low where the
+    scene stayed. A view says nothing where its warp reaches outside its own frame (the camera moved:
+    those pixels would be its border smeared in); pixels no view sees are 0. Each view's colours are
+    first shifted by the median difference on the table round ``box`` (grown by ``margin_px``):
+    exposure drifts between views."""
+    h, w = img_pre.shape[:2]
+    region = box_mask((h, w), dets.expand_box(box, margin_px, (w, h)))
+    grown = dets.expand_box(box, margin_px + 0.5 * max(box[2] - box[0], box[3] - box[1]), (w, h))
+    around = box_mask((h, w), grown) & ~region
+    lab_a = cv2.cvtColor(cv2.GaussianBlur(img_pre, (3, 3), 0), cv2.COLOR_BGR2LAB).astype(np.float32)
+    diff = np.full((h, w), np.inf, np.float32)
+    for img, H in views:
+        Hinv = np.linalg.inv(H)
+        back = cv2.warpPerspective(img, Hinv, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        inside = cv2.warpPerspective(np.ones(img.shape[:2], np.uint8), Hinv, (w, h), flags=cv2.INTER_NEAREST,
+                                     borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+        lab_b = cv2.cvtColor(cv2.GaussianBlur(back, (3, 3), 0), cv2.COLOR_BGR2LAB).astype(np.float32)
+        ref = around & inside
+        if ref.sum() >= 50:
+            lab_b += np.median(lab_a[ref] - lab_b[ref], axis=0)
+        diff = np.where(inside, np.minimum(diff, np.linalg.norm(lab_a - lab_b, axis=2)), diff)
+    return np.where(np.isfinite(diff), diff, 0.0)
+
+
 def footprint_mask(img_pre: np.ndarray, views: list[tuple[np.ndarray, np.ndarray]], box: Box, *,
                    margin_px: float, min_diff: float) -> tuple[np.ndarray, dict]:
     """Where the object lay: pixels of ``box`` (grown by ``margin_px``) that differ from *every*
-    later view warped back onto the pre-contact frame (``views``: (image, H_pre_to_view)). Once the
-    tool is lifted its place shows table in each of them; a hand, an arm or the tool itself passing
-    over some other spot covers it in some views only, so the per-pixel minimum over views keeps
-    the footprint and drops them. Otsu-thresholded, cleaned, main components."""
+    later view (``scene_difference``). Once the tool is lifted its place shows table in each of
+    them; a hand, an arm or the tool itself passing over some other spot covers it in some views
+    only, so the per-pixel minimum over views keeps the footprint and drops them. Otsu-thresholded,
+    cleaned, main components."""
     h, w = img_pre.shape[:2]
-    lab_a = cv2.cvtColor(cv2.GaussianBlur(img_pre, (3, 3), 0), cv2.COLOR_BGR2LAB).astype(np.float32)
-    diff = None
-    for img, H in views:
-        back = cv2.warpPerspective(img, np.linalg.inv(H), (w, h), flags=cv2.INTER_LINEAR,
-                                   borderMode=cv2.BORDER_REPLICATE)
-        lab_b = cv2.cvtColor(cv2.GaussianBlur(back, (3, 3), 0), cv2.COLOR_BGR2LAB).astype(np.float32)
-        d = np.linalg.norm(lab_a - lab_b, axis=2)
-        diff = d if diff is None else np.minimum(diff, d)
-    region = box_mask(img_pre.shape[:2], dets.expand_box(box, margin_px, (w, h)))
+    region = box_mask((h, w), dets.expand_box(box, margin_px, (w, h)))
+    diff = scene_difference(img_pre, views, box, margin_px)
     vals = np.clip(diff[region], 0, 255).astype(np.uint8)
     otsu, _ = cv2.threshold(vals.reshape(-1, 1), 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     thresh = max(float(otsu), min_diff)
