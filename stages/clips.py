@@ -18,7 +18,7 @@ from egomine.mining.pairing import Pairer, pair_video
 from egomine.types import Narration
 
 NAME = "clips"
-VERSION = 9
+VERSION = 10
 SCOPE = "dataset"
 INPUTS = ()
 PARAMS = {

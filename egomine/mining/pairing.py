@@ -14,7 +14,9 @@ Roles come from the narration's words: a noun after "with/using/by" is the instr
 of two nouns in a row the last is the head ("frying pan" is a pan, "pan lid" a lid). A release with
 no object ("put in drawer") releases the last thing taken, unless its noun is one the class file
 files as food or material ("put in sugar", "put on oven mitt": what is put, not where). Where the
-verb column names a verb neither table knows, the narration's first word is its verb, for a use.
+verb column names a verb neither table knows, the narration's first word is its verb, for a use. A
+narration that names the held tool as its instrument ("pick up cream with knife") or as the measure
+of what it carries ("put spoon of sugar in cup") is its use, whatever the verb.
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ MAX_REJECTED = 5
 @dataclass(frozen=True)
 class Mention:
     word: str
-    role: str  # object | instrument | receptacle | source
+    role: str  # object | instrument | receptacle | source | measure ("spoon of sugar": what it carries)
     tool: str | None  # the tool class the word names, if any
     mine: bool = False  # names the held tool itself (not another object of its class)
 
@@ -163,7 +165,8 @@ class Pairer:
         start = next((i + 1 for i, w in enumerate(words) if w == head or lemma(w) == head
                       or (len(head) >= 4 and w.startswith(head[:-1]))), 0)
         role, just_after, pronoun, out, last = "object", True, False, [], -2
-        for k, w in enumerate(words[start:]):
+        rest = words[start:]
+        for k, w in enumerate(rest):
             if w in PARTICLES or (just_after and w in SOFT_PARTICLES):
                 continue
             just_after = False
@@ -181,7 +184,9 @@ class Pairer:
                 tool = self.vocab.tool_of(self.nouns.key(cid), exact=True) if cid is not None else None
             if last == k - 1:  # "pan lid": the noun before the head is a modifier, not the pan
                 out[-1] = Mention(out[-1].word, out[-1].role, None)
-            out.append(Mention(w, role, tool, mine and tool is not None and tool == mine_tool))
+            # "a spoon of sugar": the tool as a measure of what it carries, not the thing put.
+            measure = tool is not None and k + 1 < len(rest) and rest[k + 1] == "of"
+            out.append(Mention(w, "measure" if measure else role, tool, mine and tool is not None and tool == mine_tool))
             last = k
         return Parsed(tuple(out), pronoun)
 
@@ -199,6 +204,15 @@ class Pairer:
             role, row = self.verb(n)
             nouns = self.nouns_of(n)
             parsed = self.parse(n, tool, self._same_object(take, n, tool))
+            acting = [m for m in parsed.of(tool) if m.role in ("instrument", "measure")]
+            if acting:
+                # The held tool named as what does it, whatever the verb: "pick up cream with knife",
+                # "put spoon of sugar in cup" (neither a take of the cream nor a release of the spoon).
+                d.use, d.row, d.code = n, row, "paired"
+                d.why = (f"paired with {n.narration_id} '{n.narration}' (names the tool as "
+                         f"{'its instrument' if acting[0].role == 'instrument' else 'what carries it'}) "
+                         f"{dt:.1f} s after the take")
+                return d
             if role == "take":
                 # The first noun stands in for the taken object unless the words give the tool another
                 # role: "remove it on the spoon with the cloth" takes no spoon.

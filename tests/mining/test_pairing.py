@@ -226,6 +226,26 @@ def test_a_put_of_food_or_a_glove_does_not_release_the_held_tool():
 
 
 @pytest.mark.parametrize("classes", [False, True])
+def test_the_held_tool_named_as_what_does_it_is_its_use_whatever_the_verb(classes):
+    # Real rows: "pick up knife / pick up cream with knife / spread cream": the second pick-up is the
+    # knife scooping, not a take of the cream by hand.
+    d = decide(rows((0, "pick up knife", "pick-up", "knife"), (2, "pick up cream with knife", "pick-up", "cream", "knife"),
+                    (4, "spread cream", "spread", "cream")), classes=classes)["V_0"]
+    assert (d.code, d.use.narration_id) == ("paired", "V_1") and "instrument" in d.why
+    # "pick up spoon / put spoon of sugar in cup / stir tea": a spoonful carried, not the spoon put away.
+    d = decide(rows((0, "pick up spoon", "pick-up", "spoon"), (2, "put spoon of sugar in cup", "put-in", "spoon:sugar", "cup"),
+                    (4, "stir tea", "stir", "tea")), classes=classes)["V_0"]
+    assert (d.code, d.use.narration_id) == ("paired", "V_1")
+    # The spoon put in the cup is still a release, and another instrument is not the held one.
+    d = decide(rows((0, "pick up spoon", "pick-up", "spoon"), (2, "put spoon in cup", "put-in", "spoon", "cup"),
+                    (4, "stir tea", "stir", "tea")), classes=classes)["V_0"]
+    assert d.code == "ended_by_release"
+    d = decide(rows((0, "pick up spoon", "pick-up", "spoon"), (2, "pick up cream with knife", "pick-up", "cream", "knife"),
+                    (4, "put down spoon", "put-down", "spoon")), classes=classes)["V_0"]
+    assert d.use is None
+
+
+@pytest.mark.parametrize("classes", [False, True])
 def test_scissors_open_a_bag_by_cutting_it_not_a_drawer(classes):
     # The row's `objects`: an "open" is the scissors' use only where it names packaging.
     d = decide(rows((0, "pick up scissors", "pick-up", "scissors"), (1, "open drawer", "open", "drawer"),
@@ -301,7 +321,7 @@ def test_pairing_on_hand_labelled_real_takes():
     _, _, decisions = _epic()
     with open(LABELS) as f:
         labels = list(csv.DictReader(line for line in f if not line.startswith("#")))
-    assert len(labels) >= 80 and {lab["set"] for lab in labels} == {"dev", "heldout", "heldout2", "heldout3", "heldout4", "heldout5", "heldout6", "heldout7"}
+    assert len(labels) >= 80 and {lab["set"] for lab in labels} == {"dev", "heldout", "heldout2", "heldout3", "heldout4", "heldout5", "heldout6", "heldout7", "heldout8"}
     assert len({lab["take_id"] for lab in labels}) == len(labels)  # each take labelled once
     made = correct = wanted = 0
     for lab in labels:  # dev and held-out together
