@@ -28,6 +28,7 @@ AFFORDANCES = ("grasp", "cut", "scoop", "pound", "support", "screw", "contain", 
 
 # Match strength of a verb against a table row (the strongest match decides, see VerbTable.match).
 EXACT, CLASS, HEAD = 3, 2, 1
+PARTS = ("", "along", "round")  # tools.csv `parts`
 
 
 @dataclass(frozen=True)
@@ -36,8 +37,14 @@ class Tool:
     epic_class: int | None
     nouns: tuple[str, ...]
     affordance: str
-    parts_along: bool = False  # handle and head one after the other along the axis (tools.csv `parts`)
+    # tools.csv `parts`: "along" (handle and head one after the other along the axis), "round" (a
+    # round body with a handle standing off its side), "" (neither)
+    parts: str = ""
     solid_head: bool = False  # the functional part has no holes of its own (tools.csv `head`)
+
+    @property
+    def parts_along(self) -> bool:
+        return self.parts == "along"
 
 
 @dataclass(frozen=True)
@@ -130,12 +137,12 @@ def tool_from(row: Mapping[str, object]) -> Tool:
         raise ValueError(f"affordance {affordance!r} of {name!r} is not one of {', '.join(AFFORDANCES)}")
     nouns = tuple(dict.fromkeys([name, *_words(row.get("nouns"))]))
     parts = str(row.get("parts") or "").strip().lower()
-    if parts not in ("", "along"):
-        raise ValueError(f"parts {parts!r} of {name!r} is neither 'along' nor empty")
+    if parts not in PARTS:
+        raise ValueError(f"parts {parts!r} of {name!r} is not one of 'along', 'round' or empty")
     head = str(row.get("head") or "").strip().lower()
     if head not in ("", "solid"):
         raise ValueError(f"head {head!r} of {name!r} is neither 'solid' nor empty")
-    return Tool(name, _int(row.get("epic_class"), None), nouns, affordance, parts == "along", head == "solid")
+    return Tool(name, _int(row.get("epic_class"), None), nouns, affordance, parts, head == "solid")
 
 
 def verb_from(row: Mapping[str, object], role: str | None = None) -> VerbRow:

@@ -18,7 +18,7 @@ from egomine.mining.pairing import Pairer, pair_video
 from egomine.types import Narration
 
 NAME = "clips"
-VERSION = 10
+VERSION = 11
 SCOPE = "dataset"
 INPUTS = ()
 PARAMS = {
@@ -65,7 +65,7 @@ def run(ctx) -> Outcome:
                 "tool": d.tool,
                 "affordance": d.affordance(voc),
                 # Handle and head one after the other along the tool (egomine.mining.parts.axis_split)
-                "parts": "along" if voc.tools[d.tool].parts_along else "",
+                "parts": voc.tools[d.tool].parts,
                 "head": "solid" if voc.tools[d.tool].solid_head else "",  # no holes of its own
                 "take": _brief(take),
                 "use": _brief(use) if use else None,

@@ -27,7 +27,7 @@ from egomine.quality.evidence import (
 from egomine.types import box_area, box_intersection
 
 NAME = "quality"
-VERSION = 21
+VERSION = 22
 INPUTS = ("detect", "contact", "precontact", "correspond", "segment")
 BACKENDS = ("segment",)
 PARAMS = {

@@ -11,7 +11,7 @@ from egomine.geometry.sampling import snap_into_mask
 from egomine.mining.parts import RIM_BAND_PX, finish_parts, finish_settings, segment_parts
 
 NAME = "segment"
-VERSION = 10
+VERSION = 11
 INPUTS = ("precontact", "correspond")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -41,6 +41,11 @@ PARAMS = {
     # holes its functional part encloses filled: a blade's glint, a bowl's highlight, a patch
     # coloured like the table that the see-through step took out. Measured: see the README.
     "fill_solid_heads": True,
+    # A round body with a handle off its side (the clips item's `parts`: "round", a cup) has its parts
+    # met anew at the outline of an ellipse fitted to the object's outline farther than this from the
+    # graspable part (px at 456 px wide frames; egomine.mining.parts.body_split); 0: the split kept.
+    # Measured on the bench's cups: see the README.
+    "body_exclude_px": 2.0,
 }
 
 

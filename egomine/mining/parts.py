@@ -44,17 +44,20 @@ def segment_parts(seg: Segmenter, image: np.ndarray, grasp: np.ndarray, func: np
 def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarray, *, drop_see_through: bool,
                  colour_clusters: int, surround_px: int, graspable_hole_tau: float, axis_width_weight: float = 0.0,
                  fill_functional_holes: bool = False, grasp: np.ndarray | None = None,
-                 func: np.ndarray | None = None, report: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 func: np.ndarray | None = None, body_exclude_px: float = 0.0, min_part_px: int = 0,
+                 report: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The part masks as the segment stage keeps them: without the pixels nearer the surroundings'
     colours than the object's (``drop_see_through``: ``object_coloured`` with ``colour_clusters`` and a
     ring ``surround_px`` wide); with ``axis_width_weight`` > 0 the object split anew by a cut across the
     axis from the ``grasp`` points to the ``func`` point (``axis_split``: a tool whose handle and head
-    lie along it); with ``fill_functional_holes`` the functional part's enclosed holes filled (a
+    lie along it); with ``body_exclude_px`` > 0 the parts met anew at the outline of an ellipse fitted
+    to the object's outline away from the graspable part (``body_split``: a round body with a handle
+    off its side); with ``fill_functional_holes`` the functional part's enclosed holes filled (a
     solid head: a blade's glint or table-coloured patch the see-through test took out); and the
     graspable part without the holes the object's own colours enclose
     (``egomine.mining.contact.enclosed_holes`` at ``graspable_hole_tau``; 0: kept). ``report``, where
-    given, gets what the last two steps did (``axis_split``: 1 where the cut was made,
-    ``functional_holes_filled_px``), for the record."""
+    given, gets what the re-splits and the filling did (``axis_split``, ``body_split``: 1 where
+    made, ``functional_holes_filled_px``), for the record."""
     gm, fm = graspable, functional
     if drop_see_through:
         solid = object_coloured(image, gm | fm, k=colour_clusters, ring_px=surround_px)
@@ -64,25 +67,33 @@ def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarra
         cut = axis_split(image, gm | fm, grasp, func, axis_width_weight)
         if cut is not None:
             gm, fm = cut
+    body = None
+    if body_exclude_px > 0:
+        body = body_split(gm, fm, body_exclude_px * image.shape[1] / 456.0, min_part_px)
+        if body is not None:
+            gm, fm = body
     filled = fm
     if fill_functional_holes and fm.any():
         filled = fill_holes(fm) & ~gm
     if report is not None:
-        report.update(axis_split=int(cut is not None), functional_holes_filled_px=int((filled & ~fm).sum()))
+        report.update(axis_split=int(cut is not None), body_split=int(body is not None),
+                      functional_holes_filled_px=int((filled & ~fm).sum()))
     return gm & ~enclosed_holes(image, gm | filled, graspable_hole_tau), filled
 
 
 def finish_settings(params, item: Mapping | None = None) -> dict:
     """The keywords of ``finish_parts`` from a segment result's parameters (a mapping) and the clips
-    item's description of its tool (``parts``: "along" or empty, ``head``: "solid" or empty); a
-    record from before a parameter existed gets what it was made without."""
+    item's description of its tool (``parts``: "along", "round" or empty, ``head``: "solid" or empty);
+    a record from before a parameter existed gets what it was made without."""
     item = item or {}
     parts, head = item.get("parts", ""), item.get("head", "")
     return {"drop_see_through": bool(params.get("drop_see_through", False)),
             "colour_clusters": int(params.get("colour_clusters", 3)), "surround_px": int(params.get("surround_px", 6)),
             "graspable_hole_tau": float(params.get("graspable_hole_tau", 0.0)),
             "axis_width_weight": float(params.get("axis_width_weight", 0.0)) if parts == "along" else 0.0,
-            "fill_functional_holes": bool(params.get("fill_solid_heads", False)) and head == "solid"}
+            "fill_functional_holes": bool(params.get("fill_solid_heads", False)) and head == "solid",
+            "body_exclude_px": float(params.get("body_exclude_px", 0.0)) if parts == "round" else 0.0,
+            "min_part_px": int(params.get("min_part_area_px", 0))}
 
 
 def axis_split(image: np.ndarray, obj: np.ndarray, grasp: np.ndarray, func: np.ndarray, width_weight: float
@@ -140,6 +151,55 @@ def axis_split(image: np.ndarray, obj: np.ndarray, grasp: np.ndarray, func: np.n
     gm, fm = np.zeros_like(obj), np.zeros_like(obj)
     gm[ys[side], xs[side]], fm[ys[~side], xs[~side]] = True, True
     return gm, fm
+
+
+def body_split(graspable: np.ndarray, functional: np.ndarray, exclude_px: float, min_part_px: int = 0
+               ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The parts of a round body with a handle off its side (a cup) met at the body's outline:
+    (graspable, functional), or None where no body outline can be told.
+
+    The geodesic split of a cup gives the handle ring's joint with the rim to whichever side the
+    colours lean, and a 2-3 px ring loses half its IoU to a few pixels of rim. The body's outline
+    is the object's outline away from the handle: an ellipse is fitted to the object's outer contour
+    points farther than ``exclude_px`` from the graspable part. What lies outside it and was mostly
+    graspable is the handle; everything else (the rim, the joint, a halo round the body) is the
+    body. An ellipse of less than 0.6 or more than 1.6 times the functional part's area is no body,
+    and a handle of less than a quarter of the graspable part, or of fewer than ``min_part_px``
+    pixels, is none (the grasp points lay on the body itself): the split is kept as it was."""
+    gm, fm = np.asarray(graspable, bool), np.asarray(functional, bool)
+    obj = gm | fm
+    if fm.sum() < 20 or not gm.any():
+        return None
+    win = mask_window(obj, 2)
+    sub_g, sub_o = gm[win], obj[win]
+    contours, _ = cv2.findContours(largest_component(sub_o).astype(np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None
+    pts = max(contours, key=len).reshape(-1, 2)
+    to_handle = cv2.distanceTransform((~sub_g).astype(np.uint8), cv2.DIST_L2, 3)
+    body_pts = pts[to_handle[pts[:, 1], pts[:, 0]] > exclude_px]
+    if len(body_pts) < 8:
+        return None
+    (cx, cy), (w, h), angle = cv2.fitEllipse(body_pts.astype(np.float32))
+    if min(w, h) < 4:
+        return None
+    inside = np.zeros(sub_o.shape, np.uint8)
+    cv2.ellipse(inside, ((cx, cy), (w, h), angle), 1, -1)
+    inside = inside.astype(bool)
+    if not 0.6 < inside.sum() / max(1, int(fm.sum())) < 1.6:
+        return None
+    n, labels = cv2.connectedComponents((sub_o & ~inside).astype(np.uint8))
+    handle = np.zeros_like(sub_o)
+    for k in range(1, n):
+        part = labels == k
+        if 2 * int((part & sub_g).sum()) >= int(part.sum()):
+            handle |= part
+    if 4 * int(handle.sum()) < int(sub_g.sum()) or int(handle.sum()) < min_part_px:
+        return None  # most of the graspable part inside the body: the grasp lay on the body, not a handle
+    new_g = np.zeros_like(obj)
+    new_g[win] = handle
+    return new_g, obj & ~new_g
 
 
 def prompt_points(positives: np.ndarray, negatives: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -32,7 +32,7 @@ def test_synthetic_takes_pair_with_their_true_use(synth_root, tmp_path, caplog):
         assert (it["use"] or {}).get("narration_id") == gt.tooluse_narration_id
         assert it["pairing"]["code"] == ("paired" if gt.tooluse_narration_id else "no_use_before_end")
         assert it["affordance"] == gt.functional_affordance
-        assert it["parts"] == ("" if it["tool"] == "cup" else "along")  # what segment's axis split reads
+        assert it["parts"] == ("round" if it["tool"] == "cup" else "along")  # which re-split segment makes
         assert it["head"] == ("solid" if it["tool"] in ("knife", "spoon") else "")  # holes filled or not
         assert any(item_id in r.getMessage() and it["pairing"]["why"] in r.getMessage() for r in caplog.records)
     n = out["numbers"]

@@ -185,6 +185,7 @@ def test_the_tool_table_says_which_tools_have_their_parts_along_them():
     tools = vocab.default().tools
     assert all(tools[t].parts_along for t in ("knife", "spoon", "fork", "spatula", "ladle"))
     assert not any(tools[t].parts_along for t in ("cup", "pan", "scissors", "rolling_pin"))
+    assert tools["cup"].parts == "round" and tools["pan"].parts == ""  # body_split: measured on cups only
     with pytest.raises(ValueError, match="parts"):
         vocab.tool_from({"tool": "whisk", "affordance": "scoop", "parts": "sideways"})
     with pytest.raises(ValueError, match="head"):
@@ -209,10 +210,60 @@ def test_a_solid_head_gets_the_holes_its_functional_part_encloses_filled():
     report: dict = {}
     g1, f1 = finish_parts(img, g, f, report=report, **{**knife, "axis_width_weight": 0.0})
     assert f1[29:32, 60:66].all() and np.array_equal(g1, g)
-    assert report == {"axis_split": 0, "functional_holes_filled_px": 18}  # what the segment record keeps
+    assert report == {"axis_split": 0, "body_split": 0, "functional_holes_filled_px": 18}  # what the segment record keeps
     _, f2 = finish_parts(img, g, f, **{**fork, "axis_width_weight": 0.0})  # a fork's tine gaps stay
     assert np.array_equal(f2, f)
     assert not finish_settings({}, {"parts": "along", "head": "solid"})["fill_functional_holes"]  # a record from before
     tools = vocab.default().tools
     assert tools["knife"].solid_head and tools["spoon"].solid_head
     assert not any(tools[t].solid_head for t in ("fork", "spatula", "whisk", "cup", "grater"))
+
+
+def _cup_from_above(shape=(80, 120)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A cup seen from above: (image, its body, its handle ring), the ring 2 px wide off the body's side."""
+    import cv2
+
+    body = np.zeros(shape, np.uint8)
+    cv2.ellipse(body, ((50, 40), (56, 40), 0), 1, -1)
+    ring = np.zeros(shape, np.uint8)
+    cv2.ellipse(ring, ((84, 40), (16, 12), 0), 1, 2)
+    body, ring = body.astype(bool), ring.astype(bool) & ~body.astype(bool)
+    img = np.full(shape + (3,), (60, 140, 60), np.uint8)
+    img[body | ring] = (30, 40, 200)
+    return img, body, ring
+
+
+def test_a_cups_handle_and_body_meet_at_the_bodys_outline():
+    from egomine.geometry.masks import dilate, mask_iou
+    from egomine.mining.parts import body_split, finish_parts, finish_settings
+
+    img, body, ring = _cup_from_above()
+    # The geodesic split's way of failing: the rim next to the handle taken with it.
+    near_handle = body & dilate(ring, 6)
+    g, f = ring | near_handle, body & ~near_handle
+    got = body_split(g, f, 2.0)
+    assert got is not None
+    gm, fm = got
+    assert mask_iou(gm, ring) > 0.9 > mask_iou(g, ring) and mask_iou(fm, body) > 0.95
+    assert not (gm & fm).any() and np.array_equal(gm | fm, g | f)
+    # The segment stage's finishing does it for a cup (parts "round"), and for no other tool.
+    params = {"body_exclude_px": 2.0, "min_part_area_px": 20}
+    report: dict = {}
+    g2, _ = finish_parts(img, g, f, report=report, **finish_settings(params, {"parts": "round"}))
+    assert report["body_split"] == 1 and mask_iou(g2, ring) > 0.9
+    assert finish_settings(params, {"parts": "along"})["body_exclude_px"] == 0.0
+    assert finish_settings({}, {"parts": "round"})["body_exclude_px"] == 0.0  # a record from before
+
+
+def test_a_grasp_on_the_body_keeps_the_split_it_had():
+    from egomine.mining.parts import body_split
+
+    _, body, ring = _cup_from_above()
+    # Grasp points on the body: the graspable part is a patch of it, and there is no handle to keep.
+    patch = np.zeros_like(body)
+    patch[30:50, 30:50] = True
+    patch &= body
+    assert body_split(patch, (body | ring) & ~patch, 2.0) is None
+    # A handle smaller than the stage's smallest part is no handle either.
+    tiny = ring & (np.arange(ring.shape[1])[None, :] > 88)
+    assert body_split(tiny, (body | ring) & ~tiny, 2.0, min_part_px=int(tiny.sum()) + 1) is None

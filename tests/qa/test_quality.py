@@ -160,7 +160,8 @@ def test_the_stability_check_finishes_its_masks_as_the_segment_stage_did():
     assert min(unfinished["graspable_iou"], unfinished["functional_iou"]) < 0.99  # the pixels the stage dropped
     assert finish_settings({}, {"parts": "along"}) == {"drop_see_through": False, "colour_clusters": 3, "surround_px": 6,
                                             "graspable_hole_tau": 0.0, "axis_width_weight": 0.0,
-                                            "fill_functional_holes": False}  # a record from before: as it was made
+                                            "fill_functional_holes": False,
+                                            "body_exclude_px": 0.0, "min_part_px": 0}  # a record from before: as it was made
     # A neighbour whose homography precontact stored is used as it is: no features computed there.
     import egomine.quality.evidence as evidence
 

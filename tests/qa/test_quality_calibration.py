@@ -112,6 +112,7 @@ CALIBRATION_VERSIONS = {
     "2d68accef974ca5f": 19,  # the same seeds, stored_transfer no longer scored (it ranked samples backwards)
     "fe5469422e5e0bb7": 20,  # the same seeds, refit on segment v8 (parts along a tool split across its axis)
     "4447f63c8a3372cd": 21,  # the same seeds, refit on segment v9 (a solid head's holes filled)
+    "ce99b7c1d8bfd85b": 22,  # the same seeds, refit on segment v11 (a cup's parts met at its body's outline)
 }
 
 
