@@ -24,8 +24,8 @@ from egomine.geometry.masks import mask_to_png, png_to_mask
 from egomine.mining import dets
 from egomine.mining.contact import grasp_on_object
 from egomine.mining.plate import object_mask, plate_config
-from egomine.mining.views import neighbour_view, no_view_reason, pool_numbers, search_precontact, view_numbers
-from egomine.types import box_area
+from egomine.mining.prerecord import no_view_numbers, precontact_record
+from egomine.mining.views import no_view_reason, search_precontact
 
 NAME = "precontact"
 VERSION = 20
@@ -108,16 +108,11 @@ def run(ctx) -> Outcome:
     # 1. The clearest clean view before contact, registered to the contact frame.
     sv = search_precontact(frames, ctx.dataset.frames(ctx.item.data["video_id"]), con,
                            ctx.item.data["take"].get("critical_frames"), p, rate, ctx.seed)
-    pools, found = sv.pools, sv.found
-    if found is None:
+    if sv.found is None:
         return skip("object_never_visible", contact_frame=cf, frames_searched=sv.max_back)
-    if found.chosen is None:
-        return skip(no_view_reason(found, p.hand_near_views), candidates=len(pools.loose),
-                    clear_candidates=len(pools.strict), tried=len(pools.first),
-                    **{f"rejected_{k}": v for k, v in found.rejected.items()})
-    f, box_p, H = found.chosen.frame, found.chosen.box, np.linalg.inv(found.chosen.H_to_contact)
-    reg = found.registered
-    est, pa, pb = reg.estimate, reg.matches_contact, reg.matches_view  # the inlier matches, for QA
+    if sv.found.chosen is None:
+        return skip(no_view_reason(sv.found, p.hand_near_views), **no_view_numbers(sv))
+    f, box_p, H = sv.found.chosen.frame, sv.found.chosen.box, np.linalg.inv(sv.found.chosen.H_to_contact)
     img_p = sv.feats.image(f)
     # 2. The object there: its footprint against later views, else the segmenter's mask in its box.
     obj_mask, obj_score, source_name, plate_numbers = object_mask(
@@ -130,22 +125,7 @@ def run(ctx) -> Outcome:
     g = grasp_on_object(img_p, obj_mask, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H,
                         grasp, clear_tau=p.grip_clear_tau, erode_px=p.snap_erode_px, min_frac=p.min_cover_frac,
                         centre_px=p.grasp_centre_px)
-    data = {
-        "precontact_frame": f, "contact_frame": cf, "H_contact_to_pre": H, "object_box": box_p,
-        "grasp_points_projected": grasp, "grasp_points": g.points, "points_snapped": g.moved,
-        "matches_contact": pa[est.inliers] if len(pa) else [], "matches_pre": pb[est.inliers] if len(pb) else [],
-        "object_mask_score": obj_score, "object_mask_source": source_name,
-        "precontact_source": "fho" if f in pools.annotated else "detections", "candidates": found.rows,
-        "grasp_source": g.source, "covered_px": g.covered_px,
-        "view_choice": found.why, "view_path": found.path,
-        # The view the chosen one agreed with, registered to it from the features already computed:
-        # where the quality stage re-segments the object (no features computed there anew).
-        "stability_neighbour": neighbour_view(sv.feats, found.chosen, ctx.seed),
-    }
-    numbers = view_numbers(reg, found.rows, found.views, p.min_agreement)
-    numbers.update(frames_back=cf - f, points_snapped=int(np.sum(g.moved)), **pool_numbers(pools, f),
-                   object_mask_area=int(obj_mask.sum()), grip_area=int(g.grip.sum()), **plate_numbers,
-                   object_box_fill=float(obj_mask.sum()) / max(1.0, box_area(box_p)),
-                   grasp_from_cover=int(g.source != "snapped_contour"),
-                   **{f"rejected_{k}": v for k, v in found.rejected.items()})
+    # 4. The record: the view, the object and the grasp, with every candidate's numbers.
+    data, numbers = precontact_record(sv, cf, H, obj_mask, obj_score, source_name, plate_numbers, grasp, g,
+                                      p.min_agreement, ctx.seed)
     return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(g.solid)}, **numbers)
