@@ -42,10 +42,6 @@ class Tool:
     parts: str = ""
     solid_head: bool = False  # the functional part has no holes of its own (tools.csv `head`)
 
-    @property
-    def parts_along(self) -> bool:
-        return self.parts == "along"
-
 
 @dataclass(frozen=True)
 class VerbRow:

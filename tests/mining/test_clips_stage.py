@@ -93,4 +93,4 @@ def test_an_extra_tool_says_whether_its_parts_lie_along_it():
 
     voc = vocab.default().extended([{"tool": "skewer", "nouns": "skewer", "affordance": "stick", "parts": "along"},
                                     {"tool": "colander", "nouns": "colander", "affordance": "contain"}])
-    assert voc.tools["skewer"].parts_along and not voc.tools["colander"].parts_along
+    assert voc.tools["skewer"].parts == "along" and voc.tools["colander"].parts == ""

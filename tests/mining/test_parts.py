@@ -183,8 +183,8 @@ def test_the_tool_table_says_which_tools_have_their_parts_along_them():
     from egomine import vocab
 
     tools = vocab.default().tools
-    assert all(tools[t].parts_along for t in ("knife", "spoon", "fork", "spatula", "ladle"))
-    assert not any(tools[t].parts_along for t in ("cup", "pan", "scissors", "rolling_pin"))
+    assert all(tools[t].parts == "along" for t in ("knife", "spoon", "fork", "spatula", "ladle"))
+    assert not any(tools[t].parts == "along" for t in ("cup", "pan", "scissors", "rolling_pin"))
     assert tools["cup"].parts == "round" and tools["pan"].parts == ""  # body_split: measured on cups only
     with pytest.raises(ValueError, match="parts"):
         vocab.tool_from({"tool": "whisk", "affordance": "scoop", "parts": "sideways"})
