@@ -29,6 +29,7 @@ AFFORDANCES = ("grasp", "cut", "scoop", "pound", "support", "screw", "contain", 
 # Match strength of a verb against a table row (the strongest match decides, see VerbTable.match).
 EXACT, CLASS, HEAD = 3, 2, 1
 PARTS = ("", "along", "round")  # tools.csv `parts`
+HEADS = ("", "solid")  # tools.csv `head`
 
 
 @dataclass(frozen=True)
@@ -136,7 +137,7 @@ def tool_from(row: Mapping[str, object]) -> Tool:
     if parts not in PARTS:
         raise ValueError(f"parts {parts!r} of {name!r} is not one of 'along', 'round' or empty")
     head = str(row.get("head") or "").strip().lower()
-    if head not in ("", "solid"):
+    if head not in HEADS:
         raise ValueError(f"head {head!r} of {name!r} is neither 'solid' nor empty")
     return Tool(name, _int(row.get("epic_class"), None), nouns, affordance, parts, head == "solid")
 

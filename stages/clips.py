@@ -64,7 +64,7 @@ def run(ctx) -> Outcome:
                 "participant_id": take.participant_id,
                 "tool": d.tool,
                 "affordance": d.affordance(voc),
-                # Handle and head one after the other along the tool (egomine.mining.parts.axis_split)
+                # How its parts meet: along it ("along": axis_split) or at a round body ("round": body_split)
                 "parts": voc.tools[d.tool].parts,
                 "head": "solid" if voc.tools[d.tool].solid_head else "",  # no holes of its own
                 "take": _brief(take),
