@@ -5,7 +5,8 @@ nothing of egomine but its errors. Canonical JSON and sha256 make the store's ke
 names, so their bytes must never change (tests/engine/test_demo_keys.py pins the demo's keys).
 
 Every write goes to a unique temporary file (``.tmp-*``) in the destination folder, is flushed and
-fsynced, then renamed into place, so a reader sees either nothing or the whole file; a killed
+fsynced (or, inside ``deferred_sync``, made durable with the rest of its scope), then renamed into
+place, so a reader sees either nothing or the whole file; a killed
 writer leaves only a ``.tmp-`` file, which ``Store.scrub`` removes. Files get the mode the umask
 gives (``0o666 & ~umask``), so a group-shared store stays readable by the group. A write that
 fails (disk full, read-only folder) raises ``StoreError`` naming the path and leaves no partial
@@ -14,12 +15,16 @@ file behind.
 
 from __future__ import annotations
 
+import ctypes
 import errno
 import hashlib
 import json
 import math
 import os
 import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Any
 
@@ -115,9 +120,76 @@ def token_of(st: os.stat_result) -> Token:
     return (st.st_ino, st.st_mtime_ns, st.st_size)
 
 
+# The durable writes of the innermost ``deferred_sync`` scope, waiting for its end (None: outside one).
+_DEFERRED: ContextVar[list[Path] | None] = ContextVar("egomine_deferred_sync", default=None)
+
+
+@contextmanager
+def deferred_sync(root: Path, on_failure: Callable[[list[Path]], None] | None = None) -> Iterator[None]:
+    """Inside, a durable ``atomic_write`` skips its own fsync; on leaving, everything written inside
+    is made durable at once: one ``syncfs`` of the filesystem holding ``root`` where the C library has
+    it (Linux; it also makes the renames durable, which a file's fsync does not), else an fsync of each
+    file. An item writes some 35 files; their fsyncs were about 6 % of its wall time on `wild` at
+    2 workers. A power loss inside the scope loses what was written in it (an item recomputes); a
+    killed process loses nothing (the page cache outlives it). Where making them durable fails (a
+    full disk), ``on_failure`` gets the paths written before the ``StoreError`` is raised, to undo
+    what must not read as done. Nested scopes sync at the outermost."""
+    if _DEFERRED.get() is not None:
+        yield
+        return
+    written: list[Path] = []
+    scope = _DEFERRED.set(written)
+    try:
+        yield
+    finally:
+        _DEFERRED.reset(scope)
+        if written:
+            try:
+                _make_durable(Path(root), written)
+            except StoreError:
+                if on_failure is not None:
+                    on_failure(written)
+                raise
+
+
+def _syncfs(root: Path) -> bool:
+    """``syncfs(2)`` of the filesystem holding ``root``; False where the C library has none or it fails."""
+    try:
+        syncfs = ctypes.CDLL(None, use_errno=True).syncfs
+    except (AttributeError, OSError):
+        return False
+    try:
+        fd = os.open(root, os.O_RDONLY)
+    except OSError:
+        return False
+    try:
+        return syncfs(fd) == 0
+    finally:
+        os.close(fd)
+
+
+def _make_durable(root: Path, paths: list[Path]) -> None:
+    if _syncfs(root):
+        return
+    for path in paths:
+        try:
+            fd = os.open(path, os.O_RDONLY)
+        except FileNotFoundError:
+            continue  # removed since (a file replaced inside the scope is listed again)
+        except OSError as e:
+            raise write_error(path, e) from None
+        try:
+            os.fsync(fd)
+        except OSError as e:
+            raise write_error(path, e) from None
+        finally:
+            os.close(fd)
+
+
 def atomic_write(path: Path, data: bytes, *, durable: bool = True) -> Token:
     """Write ``data`` to ``path`` so that no reader ever sees a partial file; ``durable`` also
-    fsyncs it, so that it survives a power loss, not only a killed process. Returns the written
+    fsyncs it (inside ``deferred_sync``: at the scope's end), so that it survives a power loss, not
+    only a killed process. Returns the written
     file's token (the record index validates its rows by it). Failures raise ``StoreError``."""
     path = Path(path)
     ensure_dir(path.parent)
@@ -129,7 +201,11 @@ def atomic_write(path: Path, data: bytes, *, durable: bool = True) -> Token:
             fh.write(data)
             fh.flush()
             if durable:
-                os.fsync(fh.fileno())
+                pending = _DEFERRED.get()
+                if pending is None:
+                    os.fsync(fh.fileno())
+                else:
+                    pending.append(path)
             token = token_of(os.fstat(fh.fileno()))
         os.replace(tmp, path)
         return token

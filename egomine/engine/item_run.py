@@ -118,14 +118,16 @@ def items_from(run: RunContext, rec: ResultRecord, data: dict | None = None) -> 
 
 def process_item(run: RunContext, item: Item, plan: list[str], force: set[str],
                  fail_fast: bool = False) -> list[tuple[str, str, str | None, bool, str]]:
-    """Run the item-scope stages of ``plan`` for one item; returns (stage, status, reason, cached, key)."""
-    for _ in range(2 * len(plan)):
-        try:
-            return _process_item(run, item, plan, force, fail_fast)
-        except CorruptObjectError as e:
-            # The bad object is gone now, so the record naming it is a miss and recomputes it.
-            log.warning("%s: %s", item.id, e)
-    return _process_item(run, item, plan, force, fail_fast)
+    """Run the item-scope stages of ``plan`` for one item; returns (stage, status, reason, cached, key).
+    What the item writes is made durable once, when it ends (``Store.item_scope``), not file by file."""
+    with run.store.item_scope():
+        for _ in range(2 * len(plan)):
+            try:
+                return _process_item(run, item, plan, force, fail_fast)
+            except CorruptObjectError as e:
+                # The bad object is gone now, so the record naming it is a miss and recomputes it.
+                log.warning("%s: %s", item.id, e)
+        return _process_item(run, item, plan, force, fail_fast)
 
 
 def _process_item(run: RunContext, item: Item, plan: list[str], force: set[str],

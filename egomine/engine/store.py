@@ -21,12 +21,21 @@ import json
 import logging
 import os
 import time
+from contextlib import AbstractContextManager
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from egomine.errors import EgomineError, StoreError
-from egomine.fileio import TMP_PREFIX, Token, atomic_write, canonical_json, sha256_hex, token_of
+from egomine.fileio import (
+    TMP_PREFIX,
+    Token,
+    atomic_write,
+    canonical_json,
+    deferred_sync,
+    sha256_hex,
+    token_of,
+)
 
 log = logging.getLogger(__name__)
 
@@ -79,6 +88,20 @@ class Store:
         self.latest_dir = self.root / "latest"
         self.shards = self.root / "shards"
         self.index_dir = self.root / "index" / "records"
+
+    def item_scope(self) -> AbstractContextManager[None]:
+        """Where one item's results are written: made durable together when it ends
+        (``egomine.fileio.deferred_sync``). If that fails, the records and pointers written in it are
+        removed, so none of them reads as done; their objects stay (others may name them)."""
+        return deferred_sync(self.root, on_failure=self._forget_records)
+
+    def _forget_records(self, paths: list[Path]) -> None:
+        for p in paths:
+            if self.records in p.parents or self.latest_dir in p.parents:
+                try:
+                    p.unlink(missing_ok=True)
+                except OSError:
+                    pass  # the error being raised says what is wrong with the store
 
     # -- objects -------------------------------------------------------------------------
     def object_path(self, digest: str) -> Path:

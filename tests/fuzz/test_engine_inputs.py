@@ -403,10 +403,12 @@ def test_disk_full_in_the_middle_of_writing_a_record(work, capsys, monkeypatch):
     def fsync(fd):
         raise OSError(errno.ENOSPC, "No space left on device")
 
+    # Where the item's writes are made durable, at its end: syncfs fails, and so does each fsync.
     monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr("egomine.fileio._syncfs", lambda root: False)
     rc, _, err = cli(capsys, "run", "shard", "-m", str(path), "-q")
     assert rc == EXIT_REFUSED and "disk is full" in err
-    assert not list(store.rglob(".tmp-*")) and not rec.exists()
+    assert not list(store.rglob(".tmp-*")) and not rec.exists()  # what did not become durable is not done
     monkeypatch.setattr(os, "fsync", real)
     assert cli(capsys, "run", "shard", "-m", str(path), "-q")[0] == EXIT_OK and rec.exists()
 
