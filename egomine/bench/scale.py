@@ -309,10 +309,13 @@ def _has_ray() -> bool:
     return True
 
 
-def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_copies: int = 3,
+def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_items: int = 120,
                     noop_copies: int = 333, ray: bool = True, kills: int = 50, seed: int = 0,
                     noop_items: int = 10000) -> dict:
-    """Measure no-op re-runs, throughput, memory vs items and kill/resume; returns the numbers."""
+    """Measure no-op re-runs, throughput, memory vs items and kill/resume; returns the numbers.
+    Throughput is timed on ``throughput_items`` `wild` items (24 distinct ones, copied): on the 36 of
+    earlier sessions the executors' start-up was a third of Ray's end-to-end time and a tenth of the
+    pool's, where a dataset of EPIC's size pays it once."""
 
     own = out is None
     out = Path(tempfile.mkdtemp(prefix="egomine-scale-")) if own else Path(out)
@@ -335,8 +338,8 @@ def run_scale_bench(out: Path | None = None, *, copies: int = 10, throughput_cop
         # Throughput on real-like clips, a fresh store for each executor.
         wild = out / "wild"
         if not (wild / NARRATIONS).exists():
-            generate(wild, preset="wild", seed=seed, n_videos=2, interactions_per_video=6)
-        root = replicate(wild, out / "tp", throughput_copies)
+            generate(wild, preset="wild", seed=seed, n_videos=4, interactions_per_video=6)
+        root = replicate(wild, out / "tp", max(1, -(-throughput_items // 24)))
         runs = {"local-1": ("local", 1), "process-2": ("process", 2)}
         if ray and _has_ray():
             runs["ray-2"] = ("ray", 2)

@@ -35,7 +35,7 @@ def cmd_bench_scale(args) -> int:
         print(json.dumps(res, indent=1))
         return 0
     res = run_scale_bench(Path(args.out) if args.out else None, copies=args.copies, ray=not args.no_ray,
-                          kills=args.kills, noop_items=args.noop_items)
+                          kills=args.kills, noop_items=args.noop_items, throughput_items=args.throughput_items)
     results = Path(args.results)
     results.mkdir(parents=True, exist_ok=True)
     (results / "scale.json").write_text(json.dumps(res, indent=1))
@@ -96,6 +96,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     sc.add_argument("--out", help="keep the data and stores here (default: a temporary folder)")
     sc.add_argument("--copies", type=int, default=10)
     sc.add_argument("--no-ray", action="store_true")
+    sc.add_argument("--throughput-items", type=int, default=120,
+                    help="`wild` items each executor's end-to-end rate is timed on")
     sc.add_argument("--kills", type=int, default=50, help="SIGKILLs for the crash/resume check (0: skip)")
     sc.add_argument("--results", default="bench-results", help="folder for scale.json and scale.md")
     sc.add_argument("--noop-items", type=int, default=10000, help="items of the cached store for the no-op re-run")
