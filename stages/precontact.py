@@ -9,7 +9,8 @@ sharpest view whose object region agrees with a view at another moment, if a cha
 (egomine.mining.views). Annotated pre-contact frames (Ego4D FHO) come first where they register. The
 object box is the median of the carried contact box and the boxes detected around the view
 (egomine.mining.dets.fused_box); the object mask is its footprint against later views, else the
-segmenter's (egomine.mining.plate); the grasp points are where the fingers cover it, never in a hole
+segmenter's (egomine.mining.plate), with the handle it missed toward the grasp joined where a bar
+runs there (egomine.mining.reach; tools along an axis); the grasp points are where the fingers cover it, never in a hole
 the object's colours enclose (egomine.mining.contact). Every candidate's numbers are in the record
 (``candidates``)."""
 
@@ -25,10 +26,11 @@ from egomine.mining import dets
 from egomine.mining.contact import grasp_on_object
 from egomine.mining.plate import object_mask, plate_config
 from egomine.mining.prerecord import no_view_numbers, precontact_record
+from egomine.mining.reach import reach_handle
 from egomine.mining.views import no_view_reason, search_precontact
 
 NAME = "precontact"
-VERSION = 20
+VERSION = 21  # 21: the missed handle's bar joined (egomine.mining.reach)
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {
@@ -84,6 +86,9 @@ PARAMS = {
     "grip_clear_tau": 10.0,
     "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
     # Object mask seeded by the footprint the object leaves (egomine.mining.plate); off: 0.21 of 0.47 CPU-s
+    # Lab distance a bar's centre keeps from the table on both sides of it, followed from the object
+    # mask toward the box corner the hand took (egomine.mining.reach; 0: off).
+    "reach_bar_tau": 7.0,
     "plate": False,  # per interaction on wild, no sample median moved on easy or wild (hard: 1 of 50 worse)
     # Later views start this long after contact (seconds): the tool has left its place. At 0.3 s it
     # was still lifting and the footprint held part of it. Footprint IoU with the true tool, median
@@ -120,12 +125,17 @@ def run(ctx) -> Outcome:
         plate_config(p, rate, sv.search.chain_step), ctx.seed)
     if not obj_mask.any():
         return skip("empty_object_mask", precontact_frame=f, **plate_numbers)
-    # 3. Where the fingers lie on the object at contact, seen here: the grasp (else contour points snapped in).
+    # 3. Where the fingers lie on the object at contact, seen here: the grasp (else contour points snapped
+    # in), on the mask with the handle it missed toward them joined (tools along an axis).
     grasp = project_points(H, np.asarray(con["contact_points"], np.float64))
+    along = ctx.item.data.get("parts") == "along"
+    reach = reach_handle(img_p, obj_mask, box_p, grasp, tau=p.reach_bar_tau if along else 0.0)
+    obj_mask = reach.mask
     g = grasp_on_object(img_p, obj_mask, png_to_mask(ctx.inputs["contact"].blob("hand_mask")), con["hand_box"], H,
                         grasp, clear_tau=p.grip_clear_tau, erode_px=p.snap_erode_px, min_frac=p.min_cover_frac,
                         centre_px=p.grasp_centre_px)
     # 4. The record: the view, the object and the grasp, with every candidate's numbers.
     data, numbers = precontact_record(sv, cf, H, obj_mask, obj_score, source_name, plate_numbers, grasp, g,
                                       p.min_agreement, ctx.seed)
+    data["object_reach"], numbers["reach_bar_px"] = reach.why, reach.bar_px
     return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(g.solid)}, **numbers)
