@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import functools
 import hashlib
 import json
 import math
@@ -152,11 +153,18 @@ def deferred_sync(root: Path, on_failure: Callable[[list[Path]], None] | None = 
                 raise
 
 
+@functools.cache
+def _libc_syncfs() -> Callable[[int], int] | None:
+    try:
+        return ctypes.CDLL(None, use_errno=True).syncfs
+    except (AttributeError, OSError):
+        return None
+
+
 def _syncfs(root: Path) -> bool:
     """``syncfs(2)`` of the filesystem holding ``root``; False where the C library has none or it fails."""
-    try:
-        syncfs = ctypes.CDLL(None, use_errno=True).syncfs
-    except (AttributeError, OSError):
+    syncfs = _libc_syncfs()
+    if syncfs is None:
         return False
     try:
         fd = os.open(root, os.O_RDONLY)
