@@ -30,7 +30,7 @@ from egomine.mining.reach import reach_handle
 from egomine.mining.views import no_view_reason, search_precontact
 
 NAME = "precontact"
-VERSION = 21  # 21: the missed handle's bar joined (egomine.mining.reach)
+VERSION = 22  # 21: the missed handle's bar joined (egomine.mining.reach); 22: its sizes scale with the frame
 INPUTS = ("detect", "contact")
 BACKENDS = ("segment",)
 PARAMS = {

@@ -17,10 +17,12 @@ import numpy as np
 
 from egomine.types import Box
 
+# Pixel sizes at EPIC's 456 px wide rgb_frames; they scale with the frame.
 _SIDE_GAP_PX = 2.5  # the table beside a bar is sampled this far beyond its edge
-_MAX_MISSES = 3  # the bar ends after this many 1 px steps without one
+_MAX_MISSES_PX = 3.0  # the bar ends after this long without one
 _CORNER_REACH = 0.35  # the grasp lies within this share of the box diagonal from the corner
 _MIN_BAR_PX = 8.0  # a shorter run is the head's own edge or noise, not a handle (a handle is 20-60 px)
+_WIDTH_PX = (3.0, 7.0)  # the bar is as wide as the mask's end, within these
 
 
 @dataclass
@@ -30,15 +32,18 @@ class Reach:
     bar_px: float  # the bar's length along the diagonal
 
 
-def bar_run(lab: np.ndarray, start: np.ndarray, end: np.ndarray, width: float, tau: float) -> float:
+def bar_run(lab: np.ndarray, start: np.ndarray, end: np.ndarray, width: float, tau: float,
+            scale: float = 1.0) -> float:
     """How far from ``start`` toward ``end`` (px) a bar ``width`` px wide runs: its centre's Lab colour
-    more than ``tau`` from the pixels just beyond both of its edges, with gaps under ``_MAX_MISSES`` px."""
+    more than ``tau`` from the pixels just beyond both of its edges, with gaps shorter than
+    ``_MAX_MISSES_PX`` (both distances times ``scale``, the frame's width over 456 px)."""
     h, w = lab.shape[:2]
     length = float(np.hypot(*(end - start)))
     if length < 1:
         return 0.0
     u = (end - start) / length
-    side = np.array([-u[1], u[0]]) * (width / 2 + _SIDE_GAP_PX)
+    side = np.array([-u[1], u[0]]) * (width / 2 + _SIDE_GAP_PX * scale)
+    max_misses = max(1, round(_MAX_MISSES_PX * scale))
     steps = np.arange(0.0, length + 0.5)
     centre = start + steps[:, None] * u
     pix = [np.clip(np.rint(p).astype(int), 0, [w - 1, h - 1]) for p in (centre, centre + side, centre - side)]
@@ -50,7 +55,7 @@ def bar_run(lab: np.ndarray, start: np.ndarray, end: np.ndarray, width: float, t
             last, misses = float(s), 0
         else:
             misses += 1
-            if misses >= _MAX_MISSES:
+            if misses >= max_misses:
                 break
     return last
 
@@ -59,12 +64,14 @@ def reach_handle(image: np.ndarray, mask: np.ndarray, box: Box, grasp: np.ndarra
                  min_gap_px: float = 4.0) -> Reach:
     """``mask`` with the bar that runs from it toward the box corner nearest ``grasp`` (the contact
     points carried into ``image``) joined, where the grasp lies off the mask (``min_gap_px`` or more),
-    near a corner, the mask lies along that corner's diagonal and stops short of it. ``tau`` <= 0: off."""
+    near a corner, the mask lies along that corner's diagonal and stops short of it. Pixel sizes are
+    at 456 px wide frames and scale with ``image``. ``tau`` <= 0: off."""
     mask = np.asarray(mask, bool)
     pts = np.asarray(grasp, np.float64).reshape(-1, 2)
     if tau <= 0 or not mask.any() or len(pts) == 0:
         return Reach(mask, "off" if tau <= 0 else "nothing", 0.0)
     h, w = mask.shape
+    s = w / 456.0
     x1, y1, x2, y2 = (float(v) for v in box)
     off_mask = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 3)
 
@@ -73,7 +80,7 @@ def reach_handle(image: np.ndarray, mask: np.ndarray, box: Box, grasp: np.ndarra
         return float(off_mask[y, x])
 
     c = pts.mean(0)
-    if gap_at(c) < min_gap_px:
+    if gap_at(c) < min_gap_px * s:
         return Reach(mask, "grasp_on_mask", 0.0)
     corners = np.array([[x1, y1], [x2, y1], [x2, y2], [x1, y2]])
     k = int(np.argmin(((corners - c) ** 2).sum(1)))
@@ -81,24 +88,24 @@ def reach_handle(image: np.ndarray, mask: np.ndarray, box: Box, grasp: np.ndarra
     diag = float(np.hypot(*(far - corner)))
     if diag < 1 or np.hypot(*(c - corner)) > _CORNER_REACH * diag:
         return Reach(mask, "grasp_not_at_a_corner", 0.0)
-    if gap_at(corner) < min_gap_px:
+    if gap_at(corner) < min_gap_px * s:
         return Reach(mask, "mask_reaches_corner", 0.0)
     ys, xs = np.nonzero(mask)
     pix = np.stack([xs, ys], 1).astype(np.float64)
     u = (far - corner) / diag
     across = np.abs((pix - corner) @ np.array([-u[1], u[0]]))
-    if np.median(across) > 0.2 * min(x2 - x1, y2 - y1) + 3:
+    if np.median(across) > 0.2 * min(x2 - x1, y2 - y1) + 3 * s:
         return Reach(mask, "mask_off_the_diagonal", 0.0)
     along = (pix - corner) @ u
-    on_line = across <= max(3.0, float(np.median(across)))
+    on_line = across <= max(3.0 * s, float(np.median(across)))
     start = float(along[on_line].min())  # where the mask begins, seen from the corner
     inside = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
-    end_px = pix[on_line & (along <= start + 6)].astype(int)
-    width = float(np.clip(2 * np.median(inside[end_px[:, 1], end_px[:, 0]]), 3, 7))
+    end_px = pix[on_line & (along <= start + 6 * s)].astype(int)
+    width = float(np.clip(2 * np.median(inside[end_px[:, 1], end_px[:, 0]]), _WIDTH_PX[0] * s, _WIDTH_PX[1] * s))
     lab = cv2.cvtColor(cv2.GaussianBlur(image, (3, 3), 0), cv2.COLOR_BGR2Lab)
     origin = corner + u * start
-    run = bar_run(lab, origin, corner, width, tau)
-    if run < _MIN_BAR_PX:
+    run = bar_run(lab, origin, corner, width, tau, s)
+    if run < _MIN_BAR_PX * s:
         return Reach(mask, "no_bar", run)
     bar = np.zeros((h, w), np.uint8)
     tip = origin - u * run

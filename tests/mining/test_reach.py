@@ -15,12 +15,12 @@ TABLE, HEAD, HANDLE = (120, 120, 120), (220, 220, 220), (60, 90, 140)
 def _knife(handle_colour=HANDLE):
     """A diagonal knife: head from (20, 20) to (60, 45), handle on to (100, 70), 5 px wide, on a grey
     table; its box, and the object mask a segmenter found: the head only."""
-    img = np.full((100, 130, 3), TABLE, np.uint8)
+    img = np.full((100, 456, 3), TABLE, np.uint8)  # EPIC's frame width: the sizes are at it
     cv2.line(img, (60, 45), (100, 70), handle_colour, 5)
     cv2.line(img, (20, 20), (60, 45), HEAD, 7)
-    truth_handle = np.zeros((100, 130), np.uint8)
+    truth_handle = np.zeros((100, 456), np.uint8)
     cv2.line(truth_handle, (60, 45), (100, 70), 1, 5)
-    head = np.zeros((100, 130), np.uint8)
+    head = np.zeros((100, 456), np.uint8)
     cv2.line(head, (20, 20), (60, 45), 1, 7)
     return img, head.astype(bool), truth_handle.astype(bool), (17.0, 17.0, 103.0, 73.0)
 
@@ -34,6 +34,18 @@ def test_the_handle_the_mask_missed_joins_it_toward_the_grasp():
     assert (added & handle).sum() >= 0.8 * handle.sum()  # most of the handle is joined
     assert (added & ~cv2.dilate(handle.astype(np.uint8), np.ones((3, 3))).astype(bool)).sum() <= 0.1 * added.sum()
     assert not (added & ~_box_mask(box, head.shape)).any()  # never beyond the object's box
+
+
+def test_at_four_times_the_resolution_the_same_handle_joins():
+    # Sizes are at 456 px wide frames: at 1824 px the handle is 20 px wide, and a bar test at 456 px
+    # sizes would sample its sides inside it and find no bar.
+    img, head, handle, box = _knife()
+    big = cv2.resize(img, None, fx=4, fy=4, interpolation=cv2.INTER_LINEAR)
+    head4, handle4 = (cv2.resize(m.astype(np.uint8), None, fx=4, fy=4, interpolation=cv2.INTER_NEAREST) > 0
+                      for m in (head, handle))
+    r = reach_handle(big, head4, tuple(4 * v for v in box), np.array([[404.0, 288.0]]), tau=10.0)
+    assert r.why == "bar" and r.bar_px > 120
+    assert ((r.mask & ~head4) & handle4).sum() >= 0.4 * handle4.sum()  # the box's diagonal runs 1 px off the tool's
 
 
 def test_plain_table_toward_the_corner_joins_nothing():
