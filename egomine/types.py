@@ -13,6 +13,14 @@ from enum import IntEnum
 Box = tuple[float, float, float, float]
 Point = tuple[float, float]
 
+# EPIC-KITCHENS-100's rgb_frames are 456 px wide: sizes in pixels that parameters give are at this width.
+EPIC_FRAME_WIDTH = 456
+
+
+def frame_px(size_px: float, width: int) -> float:
+    """A size given in pixels of EPIC's 456 px wide frames, in pixels of a frame ``width`` px wide."""
+    return size_px * width / float(EPIC_FRAME_WIDTH)
+
 
 class HandState(IntEnum):
     NO_CONTACT = 0

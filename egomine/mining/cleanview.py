@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from egomine.mining import dets
-from egomine.types import Box, FrameDetections, HandSide
+from egomine.types import Box, FrameDetections, HandSide, frame_px
 
 
 def hand_track(frames: dict[int, FrameDetections], side: HandSide | int, max_gap: int) -> dict[int, Box]:
@@ -146,7 +146,7 @@ def sharpness(gray: np.ndarray, box: Box, margin_px: float = 3.0) -> float:
     """Variance of the Laplacian over ``box`` grown by ``margin_px`` (the object's outline is in
     it), at the canonical patch size: motion blur lowers it."""
     h, w = gray.shape[:2]
-    A, size = _canonical(box, margin_px * w / 456.0, (w, h))
+    A, size = _canonical(box, frame_px(margin_px, w), (w, h))
     patch = cv2.warpAffine(_gray(gray), A[:2], size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
     return float(cv2.Laplacian(patch, cv2.CV_32F).var())
 
@@ -157,7 +157,7 @@ def region_agreement(img_a: np.ndarray, img_b: np.ndarray, H_ab: np.ndarray, box
     it by ``H_ab``, both at the canonical patch size and smoothed (so a pixel of misregistration or
     a little blur does not count)."""
     h, w = img_a.shape[:2]
-    A, size = _canonical(box_a, 2.0 * w / 456.0, (w, h))
+    A, size = _canonical(box_a, frame_px(2.0, w), (w, h))
     a = cv2.warpPerspective(_gray(img_a), A, size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
     b = cv2.warpPerspective(_gray(img_b), A @ np.linalg.inv(H_ab), size, flags=cv2.INTER_LINEAR,
                             borderMode=cv2.BORDER_REPLICATE)

@@ -11,7 +11,7 @@ from egomine.backends.base import Segmenter, SegmentResult
 from egomine.geometry.masks import fill_holes, largest_component, mask_window
 from egomine.geometry.segmentation import object_coloured
 from egomine.mining.contact import enclosed_holes
-from egomine.types import Box
+from egomine.types import Box, frame_px
 
 # Width of a rim band given back to the functional part (rim_to_part), in pixels of EPIC's 456 px
 # wide frames (scaled with the frame). Bench, sample part IoU medians graspable / functional and
@@ -37,7 +37,7 @@ def segment_parts(seg: Segmenter, image: np.ndarray, grasp: np.ndarray, func: np
     f = seg.predict(*prompt_points(func, grasp), box=box, multimask=True, mask_prior=prior)
     gm, fm = disjoint(g.mask, f.mask, grasp, func)
     if rim_band_px > 0:
-        gm, fm = rim_to_part(gm, fm, rim_band_px * image.shape[1] / 456.0, seeds_a=grasp)
+        gm, fm = rim_to_part(gm, fm, frame_px(rim_band_px, image.shape[1]), seeds_a=grasp)
     return g, f, gm, fm
 
 
@@ -69,7 +69,7 @@ def finish_parts(image: np.ndarray, graspable: np.ndarray, functional: np.ndarra
             gm, fm = cut
     body = None
     if body_exclude_px > 0:
-        body = body_split(gm, fm, body_exclude_px * image.shape[1] / 456.0, min_part_px)
+        body = body_split(gm, fm, frame_px(body_exclude_px, image.shape[1]), min_part_px)
         if body is not None:
             gm, fm = body
     filled = fm

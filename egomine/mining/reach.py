@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from egomine.types import Box
+from egomine.types import Box, frame_px
 
 # Pixel sizes at EPIC's 456 px wide rgb_frames; they scale with the frame.
 _SIDE_GAP_PX = 2.5  # the table beside a bar is sampled this far beyond its edge
@@ -71,7 +71,7 @@ def reach_handle(image: np.ndarray, mask: np.ndarray, box: Box, grasp: np.ndarra
     if tau <= 0 or not mask.any() or len(pts) == 0:
         return Reach(mask, "off" if tau <= 0 else "nothing", 0.0)
     h, w = mask.shape
-    s = w / 456.0
+    s = frame_px(1.0, w)
     x1, y1, x2, y2 = (float(v) for v in box)
     off_mask = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 3)
 

@@ -29,7 +29,7 @@ from egomine.mining.precontact import (
     projected_box,
     spread,
 )
-from egomine.types import Box, FrameDetections
+from egomine.types import Box, FrameDetections, frame_px
 
 
 @dataclass
@@ -278,7 +278,7 @@ def search_precontact(frames: dict[int, FrameDetections], source, contact: dict,
     max_back = round(p.max_back_s * rate)
     track = hand_track(frames, side, max_gap=round(p.track_gap_s * rate))
     # Pixel distances are given at EPIC's 456 px wide rgb_frames and scale with the frame.
-    near = HandNearness(frames, track, source.size, p.hand_clearance_px * source.size[0] / 456.0,
+    near = HandNearness(frames, track, source.size, frame_px(p.hand_clearance_px, source.size[0]),
                         dilate=round(p.track_dilate_s * rate), side=side)
     search = view_search(p, rate)
     pools = candidate_pools(frames, cf, side, box_c, near, critical, max_back=max_back,
