@@ -10,9 +10,9 @@ sharpest view whose object region agrees with a view at another moment, if a cha
 object box is the median of the carried contact box and the boxes detected around the view
 (egomine.mining.dets.fused_box); the object mask is its footprint against later views, else the
 segmenter's (egomine.mining.plate), with the handle it missed toward the grasp joined where a bar
-runs there (egomine.mining.reach; tools along an axis); the grasp points are where the fingers cover it, never in a hole
-the object's colours enclose (egomine.mining.contact). Every candidate's numbers are in the record
-(``candidates``)."""
+runs there (egomine.mining.reach; tools along an axis); the grasp points are where the fingers cover
+it, never in a hole the object's colours enclose (egomine.mining.contact). Every candidate's numbers
+are in the record (``candidates``)."""
 
 from __future__ import annotations
 
@@ -85,10 +85,10 @@ PARAMS = {
     # is coloured like the table lost its points)
     "grip_clear_tau": 10.0,
     "min_cover_frac": 0.03,  # grasp points from the hand's cover of the object if it covers this share
-    # Object mask seeded by the footprint the object leaves (egomine.mining.plate); off: 0.21 of 0.47 CPU-s
     # Lab distance a bar's centre keeps from the table on both sides of it, followed from the object
     # mask toward the box corner the hand took (egomine.mining.reach; 0: off).
     "reach_bar_tau": 7.0,
+    # Object mask seeded by the footprint the object leaves (egomine.mining.plate); off: 0.21 of 0.47 CPU-s
     "plate": False,  # per interaction on wild, no sample median moved on easy or wild (hard: 1 of 50 worse)
     # Later views start this long after contact (seconds): the tool has left its place. At 0.3 s it
     # was still lifting and the footprint held part of it. Footprint IoU with the true tool, median
@@ -136,6 +136,5 @@ def run(ctx) -> Outcome:
                         centre_px=p.grasp_centre_px)
     # 4. The record: the view, the object and the grasp, with every candidate's numbers.
     data, numbers = precontact_record(sv, cf, H, obj_mask, obj_score, source_name, plate_numbers, grasp, g,
-                                      p.min_agreement, ctx.seed)
-    data["object_reach"], numbers["reach_bar_px"] = reach.why, reach.bar_px
+                                      reach, p.min_agreement, ctx.seed)
     return ok(data, {"object_mask": mask_to_png(obj_mask), "object_solid": mask_to_png(g.solid)}, **numbers)

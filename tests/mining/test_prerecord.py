@@ -10,6 +10,7 @@ import numpy as np
 from egomine.geometry.masks import box_mask
 from egomine.mining.contact import ObjectGrasp
 from egomine.mining.prerecord import no_view_numbers, precontact_record
+from egomine.mining.reach import Reach
 from egomine.mining.views import search_precontact
 from egomine.types import FrameDetections, ObjectDetection
 from tests.mining.test_views import SIZE, TOOL, _Source, _stage_params
@@ -29,7 +30,10 @@ def test_the_record_holds_the_view_the_object_and_the_grasp_downstream_stages_re
     points = np.array([[210.0, 120.0], [215.0, 121.0]])
     grasp = ObjectGrasp(solid=obj, grip=obj, points=points, moved=np.array([False, True]), source="finger_cover",
                         covered_px=12)
-    data, numbers = precontact_record(sv, 100, H, obj, 0.7, "segmenter", {"plate_views": 0}, points, grasp, 0.8, 0)
+    reach = Reach(obj, "bar", 12.0)
+    data, numbers = precontact_record(sv, 100, H, obj, 0.7, "segmenter", {"plate_views": 0}, points, grasp, reach,
+                                      0.8, 0)
+    assert data["object_reach"] == "bar" and numbers["reach_bar_px"] == 12.0
     assert data["precontact_frame"] == chosen.frame and data["object_box"] == chosen.box
     assert data["grasp_points"] is points and data["object_mask_source"] == "segmenter"
     assert data["candidates"] is sv.found.rows and data["view_path"] == "clear_of_hands"
