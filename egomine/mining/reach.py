@@ -17,10 +17,10 @@ import numpy as np
 
 from egomine.types import Box, frame_px
 
+_CORNER_REACH = 0.35  # the grasp lies within this share of the box diagonal from the corner
 # Pixel sizes at EPIC's 456 px wide rgb_frames; they scale with the frame.
 _SIDE_GAP_PX = 2.5  # the table beside a bar is sampled this far beyond its edge
 _MAX_MISSES_PX = 3.0  # the bar ends after this long without one
-_CORNER_REACH = 0.35  # the grasp lies within this share of the box diagonal from the corner
 _MIN_BAR_PX = 8.0  # a shorter run is the head's own edge or noise, not a handle (a handle is 20-60 px)
 _WIDTH_PX = (3.0, 7.0)  # the bar is as wide as the mask's end, within these
 
